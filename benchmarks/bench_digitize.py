@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import imageio.v3 as iio
 import numpy as np
-from _common import table, timeit
 from skimage.filters import threshold_otsu
 from skimage.morphology import skeletonize
 
+from _common import table, timeit
 from data_synthetic import dataset_path, digitize
 
 TARGET_S = 0.5

@@ -11,12 +11,13 @@ import os
 import jax
 import jax.numpy as jnp
 import numpy as np
-import numpy_reference as ref
-from _common import table, timeit
 
 import jtongue
+from _common import table, timeit
 from jtongue.field import field_from_skeleton, field_from_skeleton_compact
 from jtongue.topology import DEFAULT_TOPOLOGY
+
+import numpy_reference as ref
 
 
 def main() -> None:

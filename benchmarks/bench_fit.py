@@ -15,16 +15,26 @@ import sys
 import time
 
 import numpy as np
-import numpy_reference as ref
-from _common import ROOT, table, timeit
 
 import data_synthetic
 import fitting
 import jtongue
-from fitting._contour import extend_ends, prepare_contour
-from fitting._fit import DEFAULT_FREE, END_ZONE_MM, EXTENT_SOFTNESS_MM
+from _common import ROOT, table, timeit
+from fitting._contour import prepare_contour
+from fitting._fit import (
+    _PRIOR_SIGMA,
+    _SCALE,
+    DEFAULT_FREE,
+    END_ZONE_MM,
+    EXTENT_SOFTNESS_MM,
+    PRIOR_WEIGHT,
+    fit_polyline,
+    tip_is_visible,
+)
 from fitting._outline import RAY_COUNTS
 from jtongue.params import FIELDS, POSITIVE_FIELDS
+
+import numpy_reference as ref
 
 
 def _numpy_outline(P, rho, V0):
@@ -71,20 +81,42 @@ def _dist(q, line):
     return np.sqrt(d2[np.arange(len(q)), k]), k + t[np.arange(len(q)), k]
 
 
+def _surface_distance(P, rho, V0, pts2, steps=8, h=1e-5):
+    """Distance of midsagittal points to the surface f = V0 (Newton, central differences)."""
+    def f(x):
+        return ref.field(P, rho, np.column_stack([x, np.zeros(len(x))]))
+
+    x = pts2.copy()
+    for _ in range(steps):
+        g = np.column_stack([(f(x + [h, 0]) - f(x - [h, 0])) / (2 * h),
+                             (f(x + [0, h]) - f(x - [0, h])) / (2 * h)])
+        x = x - ((f(x) - V0) / np.maximum((g * g).sum(1), 1e-300))[:, None] * g
+    return np.linalg.norm(x - pts2, axis=1)
+
+
 def scipy_fit(contour, init):
     from scipy.optimize import least_squares
 
     c = prepare_contour(contour)
-    D = extend_ends(c.dense, END_ZONE_MM)
+    C, D = fit_polyline(c)
     idx = [FIELDS.index(k) for k in DEFAULT_FREE]
     logs = np.array([k in POSITIVE_FIELDS for k in DEFAULT_FREE])
     base = np.asarray(init.as_vector())
-    z0 = np.where(logs, np.log(base[idx]), base[idx])
-    seg = np.mean(np.linalg.norm(np.diff(c.dense, axis=0), axis=1))
-    head = (len(D) - len(c.dense)) // 2
+    tip_missing = not tip_is_visible(c)
+
+    def transform(vec):
+        return np.where(logs, np.log(np.where(logs, vec[idx], 1.0)), vec[idx])
+
+    z0 = transform(base)
+    z_neutral = transform(np.asarray(jtongue.ShapeParams.default().as_vector()))
+    scale = np.array([_SCALE[k] for k in DEFAULT_FREE])
+    prior = np.array([0.0 if np.isinf(_PRIOR_SIGMA[k]) else 1.0 / _PRIOR_SIGMA[k]
+                      for k in DEFAULT_FREE])
+    seg = np.mean(np.linalg.norm(np.diff(C, axis=0), axis=1))
+    head = (len(D) - len(C)) // 2
     zone = END_ZONE_MM / seg
-    rt = c.dense[1] - c.dense[0]
-    tt = c.dense[-1] - c.dense[-2]
+    rt = C[1] - C[0]
+    tt = C[-1] - C[-2]
     rt, tt = rt / np.linalg.norm(rt), tt / np.linalg.norm(tt)
 
     def params_of(z):
@@ -100,19 +132,25 @@ def scipy_fit(contour, init):
         d_t = rho / ref.field(P, rho, pts) - rho / V0
         out = _numpy_outline(P, rho, V0)
         d_m, foot = _dist(out, D)
-        over_r = -((out - c.dense[0]) @ rt)
-        over_t = (out - c.dense[-1]) @ tt
+        over_r = -((out - C[0]) @ rt)
+        over_t = (out - C[-1]) @ tt
         sig = lambda x: 1 / (1 + np.exp(-x))  # noqa: E731
+        # beyond the tip only counts when the tip is missing from the target (as fitting does)
+        beyond_tip = np.where(foot > head + len(C) - 1 - zone,
+                              sig(-over_t / EXTENT_SOFTNESS_MM), 1.0)
         w = (np.where(foot < head + zone, sig(-over_r / EXTENT_SOFTNESS_MM), 1.0)
-             * np.where(foot > head + len(c.dense) - 1 - zone, sig(-over_t / EXTENT_SOFTNESS_MM),
-                        1.0))
+             * (beyond_tip if tip_missing else 1.0))
         wt = c.weights / c.weights.sum()
-        r = np.concatenate([d_t * np.sqrt(wt), d_m * np.sqrt(w / max(w.sum(), 1.0))])
+        r_prior = PRIOR_WEIGHT * prior * (z - z_neutral) / scale * 0.3  # as fitting's prior
+        r = np.concatenate([d_t * np.sqrt(wt), d_m * np.sqrt(w / max(w.sum(), 1.0)), r_prior])
         return r, d_t, d_m, w
 
     sol = least_squares(lambda z: residuals(z)[0], z0, method="trf")
-    _, d_t, d_m, w = residuals(sol.x)
-    both = np.concatenate([np.abs(d_t), d_m[w > 0.5]])
+    _, _, d_m, w = residuals(sol.x)
+    # reported as fit_contour reports: target -> surface by Newton projection in z = 0
+    p = params_of(sol.x)
+    d_t = _surface_distance(ref.skeleton(p), p["rho"], p["V0"], c.points)
+    both = np.concatenate([d_t, d_m[w > 0.5]])
     return float(np.sqrt(np.mean(both ** 2))), sol.nfev
 
 

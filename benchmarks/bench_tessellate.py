@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from _common import table, timeit
-
 import jtongue
+from _common import table, timeit
 
 
 def main() -> None:

@@ -6,12 +6,49 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 #: Fewest points a contour may have.
 MIN_POINTS = 10
 #: Extents (mm) outside which a tongue contour in millimetres is implausible.
 PLAUSIBLE_EXTENT_MM = (20.0, 250.0)
+
+
+def natural_cubic_spline(s: np.ndarray, P: np.ndarray, s_new: np.ndarray) -> np.ndarray:
+    """Natural cubic spline through ``P`` (n, d) at increasing knots ``s``, evaluated at ``s_new``.
+
+    The same interpolant as ``scipy.interpolate.CubicSpline(s, P, bc_type="natural")``, solved
+    here with the tridiagonal (Thomas) recurrence so that reading a contour does not import
+    SciPy.
+    """
+    s = np.asarray(s, dtype=float)
+    P = np.asarray(P, dtype=float)
+    n = len(s)
+    h = np.diff(s)
+    slope = np.diff(P, axis=0) / h[:, None]
+    M = np.zeros_like(P)  # second derivatives; zero at both ends (natural)
+    if n > 2:
+        # h[i-1] M[i-1] + 2 (h[i-1] + h[i]) M[i] + h[i] M[i+1] = 6 (slope[i] - slope[i-1])
+        diag = 2.0 * (h[:-1] + h[1:])
+        rhs = 6.0 * (slope[1:] - slope[:-1])
+        off = h[1:-1]
+        cp = np.zeros(n - 2)
+        dp = np.zeros_like(rhs)
+        cp[0] = off[0] / diag[0] if n > 3 else 0.0
+        dp[0] = rhs[0] / diag[0]
+        for i in range(1, n - 2):
+            den = diag[i] - h[i] * cp[i - 1]
+            cp[i] = off[i] / den if i < n - 3 else 0.0
+            dp[i] = (rhs[i] - h[i] * dp[i - 1]) / den
+        M[n - 2] = dp[-1]
+        for i in range(n - 4, -1, -1):
+            M[i + 1] = dp[i] - cp[i] * M[i + 2]
+    k = np.clip(np.searchsorted(s, s_new, side="right") - 1, 0, n - 2)
+    a = s_new - s[k]
+    b = s[k + 1] - s_new
+    hk = h[k][:, None]
+    a, b = a[:, None], b[:, None]
+    return ((M[k] * b ** 3 + M[k + 1] * a ** 3) / (6.0 * hk)
+            + (P[k] / hk - M[k] * hk / 6.0) * b + (P[k + 1] / hk - M[k + 1] * hk / 6.0) * a)
 
 
 class ContourWarning(UserWarning):
@@ -132,9 +169,8 @@ def prepare_contour(contour_mm, *, name: str = "contour") -> Contour:
     share = np.concatenate([[step[0] / 2], (step[:-1] + step[1:]) / 2, [step[-1] / 2]])
     weights = share / share.mean()
     s = np.concatenate([[0.0], np.cumsum(step)])
-    spline = CubicSpline(s, P, bc_type="natural")
     m = max(int(np.ceil(s[-1] / 0.5)) + 1, 2 * len(P))
-    dense = spline(np.linspace(0.0, s[-1], m))
+    dense = natural_cubic_spline(s, P, np.linspace(0.0, s[-1], m))
     return Contour(points=P, weights=weights, dense=dense, reversed=rev)
 
 

@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from jtongue.field import field_from_skeleton_compact
+from jtongue.field import field_and_gradient_from_skeleton, field_from_skeleton_compact
 from jtongue.palate import Palate
 from jtongue.params import FIELDS, POSITIVE_FIELDS, ShapeParams
 from jtongue.skeleton import skeleton
@@ -57,14 +57,29 @@ PALATE_WEIGHT = 3.0
 PALATE_SOFTNESS_MM = 0.3
 
 SOLVERS = ("levenberg-marquardt", "gauss-newton", "bfgs")
+#: Contours per device solved together by :func:`fit_contours` (one vmapped program).
+BATCH_CHUNK = 16
 #: Solver tolerances (optimistix's Cauchy criterion on the scaled variables and the loss).
 RTOL = 1e-5
 ATOL = RTOL
 
 
-def _bucket(n: int, lo: int = 256) -> int:
-    # One padded size covers typical tracings, so a session compiles the solver once.
+def _bucket(n: int, lo: int = 128) -> int:
+    # Padded sizes are powers of two, so typical tracings (up to 128 points over up to about
+    # 115 mm of arc) share one compiled solver.
     return max(lo, 1 << math.ceil(math.log2(max(n, 1))))
+
+
+def fit_polyline(contour: Contour) -> tuple[np.ndarray, np.ndarray]:
+    """The target as the fit measures model points against it: ``(C, D)``.
+
+    ``C`` is the contour's dense spline (:attr:`Contour.dense`, about 0.5 mm spacing; a chord of
+    length L deviates from the spline by L^2 / 8R, well under a micrometre on average, which
+    keeps noiseless fits exact to 1e-3 mm), ``D`` is ``C`` with its straight continuations of
+    :data:`END_ZONE_MM` (:func:`extend_ends`).
+    """
+    C = contour.dense
+    return C, extend_ends(C, END_ZONE_MM)
 
 
 @dataclass
@@ -215,8 +230,8 @@ def _lift(pts2):
 def _surface_distance(P, rho, V0, pts2, steps: int = 8):
     """Distance (mm) of midsagittal points to the surface, by Newton projection in z = 0."""
     def step(x, _):
-        f, vjp = jax.vjp(lambda y: field_from_skeleton_compact(P, rho, _lift(y)), x)
-        (g,) = vjp(jnp.ones_like(f))  # points are independent: the vjp is the gradient
+        f, g = field_and_gradient_from_skeleton(P, rho, _lift(x))
+        g = g[:, :2]
         x = x - ((f - V0) / jnp.maximum(jnp.sum(g * g, -1), 1e-300))[:, None] * g
         return x, None
 
@@ -323,8 +338,8 @@ def _problem(contour: Contour, init: ShapeParams, spec: _Spec, palate: Palate | 
              n_target: int, n_dense: int, tip: str = "auto",
              prior_weight: float = PRIOR_WEIGHT) -> _Problem:
     T = contour.points
-    D = extend_ends(contour.dense, END_ZONE_MM)
-    n_ext = len(D) - len(contour.dense)
+    C, D = fit_polyline(contour)
+    n_ext = len(D) - len(C)
     target = np.zeros((n_target, 2))
     target[: len(T)] = T
     target[len(T):] = T[-1]
@@ -335,7 +350,6 @@ def _problem(contour: Contour, init: ShapeParams, spec: _Spec, palate: Palate | 
     dense[len(D):] = D[-1]
     dmask = np.zeros(n_dense - 1, dtype=bool)
     dmask[: len(D) - 1] = True
-    C = contour.dense
     rt = C[1] - C[0]
     tt = C[-1] - C[-2]
     ends = np.stack([C[0], rt / np.linalg.norm(rt), C[-1], tt / np.linalg.norm(tt)])
@@ -346,16 +360,17 @@ def _problem(contour: Contour, init: ShapeParams, spec: _Spec, palate: Palate | 
     end_segments = np.array([head + zone, head + len(C) - 1 - zone])
     vec = np.asarray(init.as_vector())
     neutral = np.asarray(ShapeParams.default().as_vector())
+    # NumPy leaves: the compiled program takes them as they are (no per-array device dispatch)
+    f64 = np.float64
     return _Problem(
-        base=jnp.asarray(vec),
-        z0=jnp.asarray(_transform(spec, vec)),
-        z_neutral=jnp.asarray(_transform(spec, neutral)),
-        target=jnp.asarray(target), target_w=jnp.asarray(tw), dense=jnp.asarray(dense),
-        dense_mask=jnp.asarray(dmask), ends=jnp.asarray(ends),
-        end_segments=jnp.asarray(end_segments),
-        tip_free=jnp.asarray(0.0 if _tip_visible(contour, tip) else 1.0),
-        prior_weight=jnp.asarray(float(prior_weight)),
-        palate=jnp.asarray(_palate_vector(palate)), use_palate=jnp.asarray(palate is not None),
+        base=vec.astype(f64),
+        z0=_transform(spec, vec).astype(f64),
+        z_neutral=_transform(spec, neutral).astype(f64),
+        target=target, target_w=tw, dense=dense, dense_mask=dmask, ends=ends.astype(f64),
+        end_segments=end_segments.astype(f64),
+        tip_free=np.asarray(0.0 if _tip_visible(contour, tip) else 1.0, f64),
+        prior_weight=np.asarray(float(prior_weight), f64),
+        palate=_palate_vector(palate).astype(f64), use_palate=np.asarray(palate is not None),
     )
 
 
@@ -501,7 +516,7 @@ def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
         init.validate()
     spec = _spec(free)
     prob = _problem(contour, init, spec, palate, _bucket(len(contour.points)),
-                    _bucket(len(contour.dense) + 64, 512), tip, prior_weight)
+                    _bucket(len(fit_polyline(contour)[1])), tip, prior_weight)
     t0 = time.perf_counter()
     out = _run("one", spec, prob, solver, max_steps)
     jax.block_until_ready(out)
@@ -531,8 +546,12 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
 
     Notes
     -----
-    When several JAX devices exist the batch axis is sharded across them with
-    :mod:`jax.sharding` (a 1-D mesh over all devices), so each device solves its share.
+    The batch is solved in chunks of up to :data:`BATCH_CHUNK` contours per device (the last
+    one padded), so one compiled program serves every batch length.  When several JAX devices
+    exist each chunk is sharded across them with :mod:`jax.sharding` (a 1-D mesh over all
+    devices), so each device solves its share.  On a CPU, JAX sees one device; starting Python
+    with ``XLA_FLAGS=--xla_force_host_platform_device_count=<cores>`` makes every core a device
+    and the batch runs on all of them.
     """
     if solver not in SOLVERS:
         raise ValueError(f"unknown solver {solver!r}; use one of {', '.join(SOLVERS)}")
@@ -544,34 +563,48 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
     contours = [prepare_contour(c, name=f"contour {i}") for i, c in enumerate(batch)]
     inits = [initial_params(c.dense) if init is None else init for c in contours]
     nt = _bucket(max(len(c.points) for c in contours))
-    nd = _bucket(max(len(c.dense) for c in contours) + 64, 512)
+    nd = _bucket(max(len(fit_polyline(c)[1]) for c in contours))
     probs = [_problem(c, i, spec, palate, nt, nd, tip)
              for c, i in zip(contours, inits, strict=True)]
     n_dev = jax.device_count()
     n = len(probs)
-    pad = (-n) % n_dev
-    probs = probs + [probs[-1]] * pad
-    stacked = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *probs)
-    if n_dev > 1:
-        from jax.sharding import Mesh, NamedSharding, PartitionSpec
-
-        mesh = Mesh(np.array(jax.devices()), ("batch",))
-        stacked = jax.device_put(stacked, NamedSharding(mesh, PartitionSpec("batch")))
-    t0 = time.perf_counter()
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=n, desc="fitting", unit="contour")
-    out = _run("batch", spec, stacked, solver, max_steps)
-    jax.block_until_ready(out)
-    seconds = (time.perf_counter() - t0) / n
     results = []
-    for i in range(n):
-        one = tuple(np.asarray(x)[i] for x in out)
-        results.append(_finish(contours[i], inits[i], spec, free, one, seconds))
+    t0 = time.perf_counter()
+    # Fixed chunk sizes (powers of two up to BATCH_CHUNK per device): one compiled program
+    # serves every batch length, and the progress bar moves chunk by chunk.
+    size = n_dev * min(BATCH_CHUNK, 1 << math.ceil(math.log2(max(1, -(-n // n_dev)))))
+    outs = []
+    per = size // n_dev
+    on_cpu = jax.default_backend() == "cpu"
+    for start in range(0, n, size):
+        chunk = probs[start:start + size]
+        chunk = chunk + [chunk[-1]] * (size - len(chunk))  # padding lanes repeat a real one
+        parts = []
+        for d, dev in enumerate(jax.devices()):
+            stacked = jax.tree_util.tree_map(lambda *xs: np.stack(xs),
+                                             *chunk[d * per:(d + 1) * per])
+            if n_dev > 1:
+                stacked = jax.device_put(stacked, dev)
+            # Dispatch is asynchronous: accelerators solve their shares at the same time.  XLA's
+            # CPU host devices were seen to stall when running these programs concurrently
+            # (jax 0.10), so on the CPU each share is finished before the next is started.
+            part = _run("batch", spec, stacked, solver, max_steps)
+            if on_cpu:
+                jax.block_until_ready(part)
+            parts.append(part)
+        outs.append([np.concatenate([np.asarray(p[k]) for p in parts])
+                     for k in range(len(parts[0]))])
         if bar is not None:
-            bar.update(1)
+            bar.update(min(size, n - start))
+    seconds = (time.perf_counter() - t0) / n
+    for i in range(n):
+        one = tuple(x[i % size] for x in outs[i // size])
+        results.append(_finish(contours[i], inits[i], spec, free, one, seconds))
     if bar is not None:
         bar.close()
     return results
@@ -581,13 +614,10 @@ def _solve_batch(spec: _Spec, probs: _Problem, solver_name: str, max_steps: int)
     return jax.vmap(lambda p: _solve(spec, p, solver_name, max_steps))(probs)
 
 
-#: The fit programs are small-matrix work: XLA's cheapest backend settings compile them about
-#: three times faster with no measurable loss of speed (see benchmarks/bench_fit.py).
-COMPILER_OPTIONS = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
-_jitted = {
-    "one": jax.jit(_solve, static_argnums=(0, 2, 3)),
-    "batch": jax.jit(_solve_batch, static_argnums=(0, 2, 3)),
-}
+#: Compile options of the fit programs: XLA's defaults.  Its cheapest backend settings
+#: (``xla_backend_optimization_level=0``) compiled them only ~15 % faster and made every fit
+#: about 1.5x slower (benchmarks/bench_fit.py, jax 0.10.2).
+COMPILER_OPTIONS: dict = {}
 _compiled: dict = {}
 
 
@@ -660,7 +690,7 @@ def _compile_program(kind: str, spec: _Spec, prob: _Problem, solver_name: str, m
     def flat(*xs):
         return fn(spec, jax.tree_util.tree_unflatten(treedef, xs), solver_name, max_steps)
 
-    path = _export_path(key) if jax.device_count() == 1 else None
+    path = _export_path(key)
     exported = None
     if path is not None and path.exists():
         try:
@@ -692,15 +722,7 @@ def _run(kind: str, spec: _Spec, prob: _Problem, solver_name: str, max_steps: in
     key = (kind, spec, solver_name, max_steps, shapes, shardings)
     exe = _compiled.get(key)
     if exe is None:
-        if jax.device_count() == 1:
-            exe = _compile_program(kind, spec, prob, solver_name, max_steps,
-                                   (kind, spec, solver_name, max_steps, shapes))
-        else:  # sharded batches: trace in-process (exports fix their device count)
-            lowered = _jitted[kind].lower(spec, prob, solver_name, max_steps)
-            try:
-                compiled = lowered.compile(COMPILER_OPTIONS)
-            except Exception:  # pragma: no cover
-                compiled = lowered.compile()
-            exe = compiled
+        exe = _compile_program(kind, spec, prob, solver_name, max_steps,
+                               (kind, spec, solver_name, max_steps, shapes, shardings))
         _compiled[key] = exe
     return exe(prob)

@@ -113,13 +113,16 @@ def polyline_signed_distance(q: jnp.ndarray, line: jnp.ndarray, mask=None):
     O(N) instead of O(N M).
     """
     qs, ls = jax.lax.stop_gradient((q, line))
-    a = ls[:-1]
-    ab = ls[1:] - a
-    L2 = jnp.maximum(jnp.sum(ab * ab, -1), 1e-18)
-    rel = qs[:, None, :] - a[None]
-    t = jnp.clip(jnp.sum(rel * ab[None], -1) / L2, 0.0, 1.0)
-    diff = rel - t[..., None] * ab[None]
-    d2 = jnp.sum(diff * diff, -1)
+    # written per coordinate, so the (N, M) search is one fused elementwise pass
+    ax, ay = ls[:-1, 0], ls[:-1, 1]
+    bx, by = ls[1:, 0] - ax, ls[1:, 1] - ay
+    inv_L2 = 1.0 / jnp.maximum(bx * bx + by * by, 1e-18)
+    rx = qs[:, 0:1] - ax[None]
+    ry = qs[:, 1:2] - ay[None]
+    t = jnp.clip((rx * bx[None] + ry * by[None]) * inv_L2[None], 0.0, 1.0)
+    dx = rx - t * bx[None]
+    dy = ry - t * by[None]
+    d2 = dx * dx + dy * dy
     if mask is not None:
         d2 = jnp.where(mask[None, :], d2, jnp.inf)
     k = jnp.argmin(d2, axis=1)

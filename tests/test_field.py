@@ -3,7 +3,6 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
-import numpy_reference as ref
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -12,6 +11,8 @@ import jtongue
 from jtongue.field import field_from_skeleton
 from jtongue.params import FIELDS
 from jtongue.topology import DEFAULT_TOPOLOGY, TRIANGLES, Topology
+
+import numpy_reference as ref
 
 
 def _flat():

@@ -176,3 +176,40 @@ def test_fit_that_cannot_converge_says_so_without_nan():
     assert not r.converged
     assert "without converging" in r.message
     assert np.all(np.isfinite(r.params.as_vector()))
+
+
+_TWO_DEVICES = """
+import json, sys
+import jax
+import data_synthetic, fitting
+assert jax.device_count() == 2, jax.devices()
+truths = [data_synthetic.random_params(s) for s in (30, 31, 32)]
+batch = [data_synthetic.model_contour(t)[::4] for t in truths]
+out = []
+for c, t, r in zip(batch, truths, fitting.fit_contours(batch), strict=True):
+    root = c[0] if c[0, 0] <= c[-1, 0] else c[-1]  # the fit orders contours root -> tip
+    out.append({"first": r.target_mm[0].tolist(), "start": root.tolist(),
+                "converged": r.converged, "rms": r.rms_mm, "x0": [float(r.params.x0), float(t.x0)],
+                "y0": [float(r.params.y0), float(t.y0)]})
+print(json.dumps(out))
+"""
+
+
+def test_batches_are_split_over_several_devices_and_come_back_in_order():
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    proc = subprocess.run([sys.executable, "-c", _TWO_DEVICES], env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    results = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert len(results) == 3
+    for r in results:
+        assert r["converged"] and r["rms"] < 0.1, r
+        # each result belongs to its own contour (root end of the same polyline) ...
+        assert np.allclose(r["first"], r["start"]), r
+        # ... and recovers that contour's tip position
+        assert abs(r["x0"][0] - r["x0"][1]) < 0.5 and abs(r["y0"][0] - r["y0"][1]) < 0.5, r
