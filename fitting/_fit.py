@@ -548,10 +548,11 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
     -----
     The batch is solved in chunks of up to :data:`BATCH_CHUNK` contours per device (the last
     one padded), so one compiled program serves every batch length.  When several JAX devices
-    exist each chunk is sharded across them with :mod:`jax.sharding` (a 1-D mesh over all
-    devices), so each device solves its share.  On a CPU, JAX sees one device; starting Python
-    with ``XLA_FLAGS=--xla_force_host_platform_device_count=<cores>`` makes every core a device
-    and the batch runs on all of them.
+    exist, each chunk is split evenly over them and every device solves its share
+    independently (its own solver loop, no cross-device reductions); accelerators run their
+    shares at the same time.  CPU host devices
+    (``XLA_FLAGS=--xla_force_host_platform_device_count=N``) run them one after another, as
+    concurrent runs of these programs were seen to stall in XLA's CPU runtime (jax 0.10.2).
     """
     if solver not in SOLVERS:
         raise ValueError(f"unknown solver {solver!r}; use one of {', '.join(SOLVERS)}")
