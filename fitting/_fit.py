@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from jtongue.field import field_and_gradient_from_skeleton, field_from_skeleton_compact
+from jtongue.field import field_and_gradient_from_skeleton, field_compact_analytic
 from jtongue.palate import Palate
 from jtongue.params import FIELDS, POSITIVE_FIELDS, ShapeParams
 from jtongue.skeleton import skeleton
@@ -199,6 +199,11 @@ def _vector(spec: _Spec, prob: _Problem, u: jnp.ndarray) -> jnp.ndarray:
     return prob.base.at[jnp.asarray(spec.free_idx)].set(vals)
 
 
+def host_vector(params: ShapeParams) -> np.ndarray:
+    """The flat parameter vector as a NumPy array (no device round trip)."""
+    return np.array([float(np.asarray(getattr(params, k))) for k in FIELDS])
+
+
 def _palate_vector(palate: Palate | None) -> np.ndarray:
     if palate is None:
         return np.zeros(12)
@@ -246,7 +251,7 @@ def _pieces(u, spec: _Spec, prob: _Problem):
     outline, ray_res = outline_points(P, params.rho, params.V0)
     # target -> model: the effective distance rho/f - rho/V0, zero exactly on the surface and
     # equal to the Euclidean distance next to a flat part of the skeleton or a cap
-    f_t = field_from_skeleton_compact(P, params.rho, _lift(prob.target))
+    f_t = field_compact_analytic(P, params.rho, _lift(prob.target))
     d_t = params.rho / f_t - params.rho / params.V0
     # model -> target, within the target's extent
     d_m, foot = polyline_signed_distance(outline, prob.dense, prob.dense_mask)
@@ -358,8 +363,8 @@ def _problem(contour: Contour, init: ShapeParams, spec: _Spec, palate: Palate | 
     head = n_ext // 2
     zone = END_ZONE_MM / seg
     end_segments = np.array([head + zone, head + len(C) - 1 - zone])
-    vec = np.asarray(init.as_vector())
-    neutral = np.asarray(ShapeParams.default().as_vector())
+    vec = host_vector(init)
+    neutral = host_vector(ShapeParams.default())
     # NumPy leaves: the compiled program takes them as they are (no per-array device dispatch)
     f64 = np.float64
     return _Problem(
@@ -408,8 +413,8 @@ def _finish(contour, init, spec, free, out, seconds) -> FitResult:
     both = np.concatenate([d_t, d_m_in])
     finite = bool(ok) and np.all(np.isfinite(vec)) and np.all(np.isfinite(both))
     if not finite:
-        vec = np.asarray(init.as_vector())
-    params = ShapeParams.from_vector(jnp.asarray(vec))
+        vec = host_vector(init)
+    params = ShapeParams.from_dict(dict(zip(FIELDS, vec, strict=True)), validate=False)
     rms = float(np.sqrt(np.mean(both ** 2))) if finite else float("inf")
     mx = float(both.max()) if finite else float("inf")
     J = J[:n]

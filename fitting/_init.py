@@ -30,18 +30,21 @@ def _inward_normals(P: np.ndarray) -> np.ndarray:
     return np.column_stack([t[:, 1], -t[:, 0]])
 
 
-def _chain_error(C: np.ndarray, idx: tuple[int, int, int, int]) -> float:
-    err = 0.0
-    for a, b in zip(idx[:-1], idx[1:], strict=True):
-        seg = C[a : b + 1]
-        p, q = C[a], C[b]
-        d = q - p
-        L = np.linalg.norm(d)
-        if L < 1e-9:
-            return math.inf
-        n = np.array([-d[1], d[0]]) / L
-        err = max(err, float(np.max(np.abs((seg - p) @ n))))
-    return err
+def _segment_errors(C: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """``E[i, j]``: largest distance of ``C[idx[i]..idx[j]]`` from the chord between its ends.
+
+    ``inf`` where the chord is degenerate or ``j <= i``.
+    """
+    A, B = idx[:, None], idx[None, :]
+    d = C[B] - C[A]  # (K, K, 2)
+    L = np.linalg.norm(d, axis=-1)
+    n = np.stack([-d[..., 1], d[..., 0]], axis=-1) / np.maximum(L, 1e-300)[..., None]
+    k = np.arange(len(C))
+    rel = C[None, None, :, :] - C[A][:, :, None, :]  # (K, K, M, 2)
+    dev = np.abs(rel[..., 0] * n[..., None, 0] + rel[..., 1] * n[..., None, 1])
+    within = (k >= A[..., None]) & (k <= B[..., None])
+    err = np.max(np.where(within, dev, 0.0), axis=-1)
+    return np.where((L >= 1e-9) & (B > A), err, np.inf)
 
 
 def initial_params(dense: np.ndarray, *, base: ShapeParams | None = None) -> ShapeParams:
@@ -64,18 +67,19 @@ def initial_params(dense: np.ndarray, *, base: ShapeParams | None = None) -> Sha
     i_tip = int(np.searchsorted(s, max(s[-1] - t, 0.5 * s[-1])))
     i_root = int(np.searchsorted(s, min(0.25 * t, 0.2 * s[-1])))
     n = i_tip - i_root
-    best, best_idx = math.inf, None
+    # three-segment chains (i_root, i2, i1, i_tip) over a grid of breakpoints; the best one has
+    # the smallest largest deviation (first of equals in grid order)
     grid = np.linspace(0.1, 0.9, 17)
-    for u1 in grid:
-        for u2 in grid:
-            if u2 <= u1 + 0.05:
-                continue
-            i2 = i_root + int(round(u1 * n))  # vl2 (root side)
-            i1 = i_root + int(round(u2 * n))  # vl1 (tip side)
-            e = _chain_error(C, (i_root, i2, i1, i_tip))
-            if e < best:
-                best, best_idx = e, (i_root, i2, i1, i_tip)
-    i3, i2, i1, i0 = best_idx
+    cand = i_root + np.round(grid * n).astype(int)
+    nodes = np.concatenate([[i_root], cand, [i_tip]])
+    E = _segment_errors(C, nodes)
+    u1, u2 = np.meshgrid(np.arange(17), np.arange(17), indexing="ij")
+    ok = grid[u2] > grid[u1] + 0.05
+    e = np.maximum(np.maximum(E[0, 1 + u1], E[1 + u1, 1 + u2]), E[1 + u2, -1])
+    e = np.where(ok, e, np.inf)
+    best = int(np.argmin(e))
+    i2, i1 = int(cand[u1.flat[best]]), int(cand[u2.flat[best]])
+    i3, i0 = i_root, i_tip
     v0, v1, v2, v3 = C[i0], C[i1], C[i2], C[i3]
 
     def angle(a, b):  # orientation of edge a -> b from -x, up positive

@@ -15,7 +15,10 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from jtongue.field import field_from_skeleton_compact
+from jtongue.field import (
+    field_and_gradient_from_skeleton,
+    field_compact_analytic,
+)
 
 #: Rays per part of the outline, root to tip: root fan, edge 3, bend at vl2, edge 2,
 #: bend at vl1, edge 1, tip fan.
@@ -74,32 +77,29 @@ def outline_points(P: jnp.ndarray, rho, V0) -> tuple[jnp.ndarray, jnp.ndarray]:
     o, d = dorsal_rays(P)
     t = rho / V0
 
-    def g_and_slope(s, P, rho, o, d, t):
-        pts2 = o + s[:, None] * d
-        pts = jnp.concatenate([pts2, jnp.zeros_like(pts2[:, :1])], axis=1)
-        tangent = jnp.concatenate([d, jnp.zeros_like(d[:, :1])], axis=1)
-        f, df = jax.jvp(lambda x: field_from_skeleton_compact(P, rho, x), (pts,), (tangent,))
-        g = rho / f - t
-        gs = -rho * df / (f * f)
-        return g, gs
-
     # The Newton iterations run on gradient-stopped inputs, so differentiating the fit does not
-    # trace through them (their tangents are symbolic zeros); only the last step carries the
-    # implicit derivative.
-    const = jax.lax.stop_gradient((P, rho, o, d, t))
+    # trace through them; only the last step carries the implicit derivative.
+    Pc, rhoc, oc, dc, tc = jax.lax.stop_gradient((P, rho, o, d, t))
+
+    def g_and_slope(s):
+        f, grad = field_and_gradient_from_skeleton(Pc, rhoc, _lift(oc + s[:, None] * dc))
+        gs = -rhoc * jnp.sum(grad[:, :2] * dc, -1) / (f * f)
+        return rhoc / f - tc, jnp.where(jnp.abs(gs) > 1e-3, gs, 1e-3)
 
     def step(s, _):
-        g, gs = g_and_slope(s, *const)
-        gs = jnp.where(jnp.abs(gs) > 1e-3, gs, 1e-3)
-        s_new = jnp.clip(s - g / gs, 0.05 * const[4], 6.0 * const[4])
-        return s_new, None
+        g, gs = g_and_slope(s)
+        return jnp.clip(s - g / gs, 0.05 * tc, 6.0 * tc), None
 
-    s0 = jnp.full(o.shape[0], 1.0) * const[4]
-    s, _ = jax.lax.scan(step, s0, None, length=_NEWTON_STEPS)
-    g, gs = g_and_slope(s, P, rho, o, d, t)
-    gs = jax.lax.stop_gradient(jnp.where(jnp.abs(gs) > 1e-3, gs, 1e-3))
-    s_star = s - g / gs  # implicit-function derivative, value unchanged at convergence
-    return o + s_star[:, None] * d, jnp.abs(jax.lax.stop_gradient(g))
+    s, _ = jax.lax.scan(step, jnp.full(o.shape[0], 1.0) * tc, None, length=_NEWTON_STEPS)
+    g_c, gs = g_and_slope(s)
+    # implicit-function derivative (closed-form field derivatives); value unchanged
+    g = rho / field_compact_analytic(P, rho, _lift(o + s[:, None] * d)) - t
+    s_star = s - g / gs
+    return o + s_star[:, None] * d, jnp.abs(g_c)
+
+
+def _lift(pts2):
+    return jnp.concatenate([pts2, jnp.zeros_like(pts2[:, :1])], axis=1)
 
 
 def polyline_signed_distance(q: jnp.ndarray, line: jnp.ndarray, mask=None):

@@ -168,6 +168,114 @@ def field_from_skeleton_compact(P: jnp.ndarray, rho: Any, points: jnp.ndarray,
     return jnp.asarray(rho, dtype) * f
 
 
+def _compact_terms(P: jnp.ndarray, points: jnp.ndarray, topo: Topology):
+    """Closest points of every primitive, array-wise: what the analytic derivatives need.
+
+    Written per coordinate on (N, primitives) arrays, so XLA fuses each stage into one
+    elementwise pass (no (N, primitives, 3) intermediates).  Returns ``(f_unit, pieces)``:
+    the potential for ``rho = 1`` and, per primitive kind, the components of ``x - R`` to the
+    closest point ``R``, the factor ``w / |x - R|^3`` and the barycentric weights of ``R``.
+    """
+    dtype = points.dtype
+    P = P.astype(dtype)
+    centre = jax.lax.stop_gradient(jnp.mean(P, axis=0))
+    P = P - centre
+    x = points - centre
+    a, ab, invL2, n, inv_n2, valid, m, m_off, n_off = _primitive_geometry(P, topo)
+    eps = _eps(dtype)
+    ne = len(topo.edges)
+    xs = [x[:, k : k + 1] for k in range(3)]  # (N, 1) each
+    # edges: closest point a + t ab
+    rel = [xs[k] - a[None, :, k] for k in range(3)]  # (N, E) each
+    t = jnp.clip((rel[0] * ab[:, 0] + rel[1] * ab[:, 1] + rel[2] * ab[:, 2]) * invL2, 0.0, 1.0)
+    r_e = [rel[k] - t * ab[:, k] for k in range(3)]  # x - R
+    d2_e = r_e[0] * r_e[0] + r_e[1] * r_e[1] + r_e[2] * r_e[2]
+    inv_e = jax.lax.rsqrt(d2_e + eps)
+    # triangles: the plane where x projects inside, else the nearest of the three rim edges
+    h = xs[0] * n[:, 0] + xs[1] * n[:, 1] + xs[2] * n[:, 2] - n_off  # (N, T)
+    side = [xs[0] * m[:, j, 0] + xs[1] * m[:, j, 1] + xs[2] * m[:, j, 2] - m_off[:, j]
+            for j in range(3)]  # 2-area coordinates times |n|^2
+    inside = (side[0] >= 0.0) & (side[1] >= 0.0) & (side[2] >= 0.0) & valid
+    te = topo.triangle_edges
+    sel = [jnp.asarray(_select(te[:, j], ne).T, dtype) for j in range(3)]  # (E, T) each
+    rims = [d2_e @ s for s in sel]  # (N, T) each
+    first = rims[0] <= jnp.minimum(rims[1], rims[2])
+    second = ~first & (rims[1] <= rims[2])
+    rim = jnp.where(first, rims[0], jnp.where(second, rims[1], rims[2]))
+    d2_t = jnp.where(inside, h * h * inv_n2, rim)
+    inv_t = jax.lax.rsqrt(d2_t + eps)
+    vidx = np.nonzero(topo.vertex_weights)[0]
+    pv = _take(P, vidx)
+    r_v = [xs[k] - pv[None, :, k] for k in range(3)]  # (N, V) each
+    inv_v = jax.lax.rsqrt(r_v[0] * r_v[0] + r_v[1] * r_v[1] + r_v[2] * r_v[2] + eps)
+    w_e = jnp.asarray(topo.edge_weights, dtype)
+    w_v = jnp.asarray(topo.vertex_weights[vidx], dtype)
+    f_unit = jnp.sum(inv_t, -1) + inv_e @ w_e + inv_v @ w_v
+    # d f / d P_j = sum_i w_i lambda_ij (x - R_i) / |x - R_i|^3: the closest point R_i moves
+    # with the skeleton by its barycentric weights (its own motion along the primitive does
+    # not change the distance to first order).  A rim term acts through its nearest edge.
+    cube_t = inv_t * inv_t * inv_t
+    out = jnp.where(inside, 0.0, cube_t)
+    third = ~first & ~second
+    beta = (w_e * inv_e * inv_e * inv_e  # (N, E): factor of x - R per edge
+            + jnp.where(first, out, 0.0) @ sel[0].T + jnp.where(second, out, 0.0) @ sel[1].T
+            + jnp.where(third, out, 0.0) @ sel[2].T)
+    gamma = jnp.where(inside, cube_t * h * inv_n2, 0.0)  # x - R = h n / |n|^2 on the plane
+    lam_t = [s * inv_n2 for s in side]
+    c_v = w_v * inv_v * inv_v * inv_v
+    return f_unit, (r_e, t, beta, gamma, lam_t, n, r_v, c_v, vidx)
+
+
+def _skeleton_derivative(pieces, n_points: int, topo: Topology, dtype) -> jnp.ndarray:
+    """``d f / d P`` (N, n_points, 3) for ``rho = 1`` from :func:`_compact_terms`' pieces."""
+    r_e, t, beta, gamma, lam_t, n, r_v, c_v, vidx = pieces
+    E, T = topo.edges, topo.triangles
+    # edges: weight 1 - t on the first end point, t on the second
+    to_ends = jnp.asarray(np.concatenate([_select(E[:, 0], n_points),
+                                          _select(E[:, 1], n_points)]), dtype)  # (2E, n)
+    bt = beta * t
+    ends = jnp.concatenate([beta - bt, bt], axis=1)  # (N, 2E)
+    # triangles: the weight of vertex k+2 is the k-th side coordinate
+    opp = np.roll(T, -2, axis=1)
+    to_opp = jnp.asarray(np.concatenate([_select(opp[:, j], n_points) for j in range(3)]),
+                         dtype)  # (3T, n)
+    lam = jnp.concatenate([gamma * lam_t[j] for j in range(3)], axis=1)  # (N, 3T)
+    to_vert = jnp.asarray(_select(vidx, n_points), dtype)  # (V, n)
+    cols = []
+    for k in range(3):
+        nk = jnp.tile(n[:, k], 3)  # (3T,)
+        cols.append((ends * jnp.tile(r_e[k], (1, 2))) @ to_ends + (lam * nk) @ to_opp
+                    + (c_v * r_v[k]) @ to_vert)
+    return jnp.stack(cols, axis=-1)
+
+
+@jax.custom_jvp
+def field_compact_analytic(P: jnp.ndarray, rho: Any, points: jnp.ndarray) -> jnp.ndarray:
+    """:func:`field_from_skeleton_compact` (default topology) with closed-form derivatives.
+
+    Forward-mode derivatives (``jax.jvp``, ``jax.jacfwd``) with respect to the skeleton, rho
+    and the points come from the closest points' barycentric weights (envelope theorem)
+    instead of autodiff through the distance computations: one pass computes
+    ``d f / d P`` (N, 10, 3) and every tangent is a small contraction with it.  This is the
+    kernel of the contour fit's Jacobians.
+    """
+    return jnp.asarray(rho, points.dtype) * _compact_terms(P, points, DEFAULT_TOPOLOGY)[0]
+
+
+@field_compact_analytic.defjvp
+def _field_compact_analytic_jvp(primals, tangents):
+    P, rho, x = primals
+    dP, drho, dx = tangents
+    dtype = x.dtype
+    f_unit, pieces = _compact_terms(P, x, DEFAULT_TOPOLOGY)
+    D = _skeleton_derivative(pieces, P.shape[0], DEFAULT_TOPOLOGY, dtype)  # (N, n, 3)
+    rho = jnp.asarray(rho, dtype)
+    # d f = rho (sum_j D_j . dP_j - sum_j D_j . dx) + f_unit drho
+    dP = jnp.asarray(dP, dtype)
+    df = jnp.einsum("njk,jk->n", D, dP) - jnp.einsum("njk,nk->n", D, jnp.asarray(dx, dtype))
+    return rho * f_unit, rho * df + f_unit * jnp.asarray(drho, dtype)
+
+
 def field_and_gradient_from_skeleton(P, rho, points, topo: Topology = DEFAULT_TOPOLOGY):
     """``(f, grad_x f)`` at ``points`` (N, 3), written out analytically.
 

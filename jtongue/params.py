@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -68,12 +69,17 @@ _DEFAULT: dict[str, float] = {
 }  # fmt: skip
 
 
+_DEFAULT_PARAMS = None
+
+
 class ShapeParams(eqx.Module):
     """Shape parameters of the ten-point tongue skeleton (paper §3.2, DESIGN.md convention).
 
     Every field is a scalar (or, for a batch, an array with one leading axis shared by all
     fields).  The class is an :class:`equinox.Module`, hence a frozen dataclass and a JAX pytree:
-    it passes through ``jit``, ``vmap`` and ``grad`` unchanged.
+    it passes through ``jit``, ``vmap`` and ``grad`` unchanged.  Built from plain numbers, the
+    fields are read-only float64 NumPy arrays (no device transfer per field); JAX arrays and
+    tracers stay JAX arrays.
 
     Attributes
     ----------
@@ -127,7 +133,12 @@ class ShapeParams(eqx.Module):
     @classmethod
     def default(cls) -> ShapeParams:
         """A neutral, schwa-like tongue that sits inside :meth:`Palate.default`."""
-        return cls.from_dict(_DEFAULT)
+        if cls is not ShapeParams:
+            return cls.from_dict(_DEFAULT)
+        global _DEFAULT_PARAMS
+        if _DEFAULT_PARAMS is None:  # immutable (read-only leaves), so one instance serves all
+            _DEFAULT_PARAMS = cls.from_dict(_DEFAULT)
+        return _DEFAULT_PARAMS
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any], *, base: ShapeParams | None = None,
@@ -147,7 +158,7 @@ class ShapeParams(eqx.Module):
                 merged[name] = values[name]
             else:
                 merged[name] = getattr(base, name) if base is not None else _DEFAULT[name]
-        params = cls(**{k: jnp.asarray(v, dtype=jnp.float64) for k, v in merged.items()})
+        params = cls(**{k: _leaf(v) for k, v in merged.items()})
         if validate:
             params.validate()
         return params
@@ -229,6 +240,16 @@ class ShapeParams(eqx.Module):
             return cls.from_dict(values)
         except ValueError as exc:
             raise ValueError(f"{where}: {exc}") from exc
+
+
+def _leaf(value: Any):
+    """A field value as float64: JAX arrays (and tracers) stay JAX arrays, anything else becomes
+    a NumPy array (building parameters on the host then costs no device transfers)."""
+    if isinstance(value, jax.Array):
+        return jnp.asarray(value, dtype=jnp.float64)
+    out = np.array(value, dtype=np.float64)  # a copy, read-only: the pytree is immutable
+    out.flags.writeable = False
+    return out
 
 
 def params_to_vector(params: ShapeParams) -> jnp.ndarray:

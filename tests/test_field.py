@@ -160,3 +160,44 @@ def test_gradients_are_finite_off_the_skeleton_even_for_degenerate_triangles(u, 
     assert np.all(np.isfinite(np.asarray(gx)))
     f = np.asarray(jtongue.field(p, pts))
     assert np.all(np.isfinite(f)) and np.all(f > 0)
+
+
+@pytest.mark.parametrize("degenerate", [False, True])
+def test_closed_form_skeleton_derivatives_equal_autodiff(degenerate):
+    """The fit's Jacobian kernel: value and forward derivatives (skeleton, rho, points) equal
+    autodiff of the array-wise field, for points inside triangles, near rims and near
+    vertices, also for a skeleton with a zero-area triangle."""
+    from jtongue.field import field_compact_analytic, field_from_skeleton_compact
+    from jtongue.skeleton import skeleton
+
+    p = jtongue.ShapeParams.default().replace(a2=0.7, c6=0.4)
+    P = np.array(skeleton(p))
+    if degenerate:
+        P[6] = P[2]  # a lateral point on its median point: zero-area triangles
+    P = jnp.asarray(P)
+    rng = np.random.default_rng(3)
+    near = np.asarray(P)[rng.integers(0, 10, 300)] + rng.normal(0, 2.0, (300, 3))
+    far = np.asarray(P).mean(0) + rng.normal(0, 20.0, (200, 3))
+    x = jnp.asarray(np.concatenate([near, far]))
+    rho = jnp.asarray(1.3)
+    np.testing.assert_allclose(field_compact_analytic(P, rho, x),
+                               field_from_skeleton_compact(P, rho, x), rtol=1e-12)
+    x_small = x[::10]
+    if not degenerate:
+        jac = jax.jacfwd(field_compact_analytic, argnums=(0, 1, 2))
+        auto = jax.jacfwd(field_from_skeleton_compact, argnums=(0, 1, 2))
+        for got, want in zip(jac(P, rho, x_small), auto(P, rho, x_small), strict=True):
+            assert np.all(np.isfinite(got))
+            scale = float(jnp.max(jnp.abs(want)))
+            np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12 * scale)
+        return
+    # Coincident points: how the derivative splits between P[2] and P[6] is a choice among
+    # equally valid ones (ties), so compare tangents that keep them together.
+    for seed in range(3):
+        t = np.random.default_rng(seed).normal(size=(10, 3))
+        t[6] = t[2]
+        tangents = (jnp.asarray(t), jnp.asarray(0.2), jnp.ones_like(x_small))
+        _, got = jax.jvp(field_compact_analytic, (P, rho, x_small), tangents)
+        _, want = jax.jvp(field_from_skeleton_compact, (P, rho, x_small), tangents)
+        assert np.all(np.isfinite(got))
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12 * float(jnp.max(jnp.abs(want))))

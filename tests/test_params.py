@@ -1,6 +1,8 @@
 import json
 import math
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -72,3 +74,13 @@ def test_params_are_a_pytree_that_vmaps():
     pts = jtongue.skeleton(batch)
     assert pts.shape == (2, 10, 3)
     np.testing.assert_allclose(pts[1, 0], np.asarray(pts[0, 0]) + 1.0)
+
+
+def test_host_params_are_immutable_and_jax_values_stay_jax():
+    p = jtongue.ShapeParams.default()
+    with pytest.raises(ValueError):
+        p.x0[()] = 5.0  # read-only leaves: a shared default cannot be changed by accident
+    q = p.replace(x0=-10.0)
+    assert float(q.x0) == -10.0 and float(jtongue.ShapeParams.default().x0) == float(p.x0)
+    r = jtongue.ShapeParams.from_dict({"x0": jnp.asarray(-9.0)})
+    assert isinstance(r.x0, jax.Array) and float(r.x0) == -9.0
