@@ -547,7 +547,8 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
     Returns
     -------
     list of FitResult
-        One per contour, in order.  ``seconds`` is the batch's wall time divided evenly.
+        One per contour, in order.  ``seconds`` is the batch's wall time (initial poses,
+        solves and results) divided evenly.
 
     Notes
     -----
@@ -567,28 +568,33 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
     free = _check_free(free)
     spec = _spec(free)
     contours = [prepare_contour(c, name=f"contour {i}") for i, c in enumerate(batch)]
-    inits = [initial_params(c.dense) if init is None else init for c in contours]
+    if init is not None:
+        init.validate()
     nt = _bucket(max(len(c.points) for c in contours))
     nd = _bucket(max(len(fit_polyline(c)[1]) for c in contours))
-    probs = [_problem(c, i, spec, palate, nt, nd, tip)
-             for c, i in zip(contours, inits, strict=True)]
     n_dev = jax.device_count()
-    n = len(probs)
+    n = len(contours)
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=n, desc="fitting", unit="contour")
-    results = []
-    t0 = time.perf_counter()
     # Fixed chunk sizes (powers of two up to BATCH_CHUNK per device): one compiled program
     # serves every batch length, and the progress bar moves chunk by chunk.
     size = n_dev * min(BATCH_CHUNK, 1 << math.ceil(math.log2(max(1, -(-n // n_dev)))))
-    outs = []
     per = size // n_dev
-    on_cpu = jax.default_backend() == "cpu"
-    for start in range(0, n, size):
-        chunk = probs[start:start + size]
+    # XLA's CPU host devices were seen to stall when running these programs concurrently
+    # (jax 0.10), so there each device's share is finished before the next one is started.
+    serial = n_dev > 1 and jax.default_backend() == "cpu"
+    inits: list = [None] * n
+    results: list = [None] * n
+
+    def dispatch(start):
+        idx = list(range(start, min(start + size, n)))
+        chunk = []
+        for i in idx:
+            inits[i] = initial_params(contours[i].dense) if init is None else init
+            chunk.append(_problem(contours[i], inits[i], spec, palate, nt, nd, tip))
         chunk = chunk + [chunk[-1]] * (size - len(chunk))  # padding lanes repeat a real one
         parts = []
         for d, dev in enumerate(jax.devices()):
@@ -596,21 +602,33 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
                                              *chunk[d * per:(d + 1) * per])
             if n_dev > 1:
                 stacked = jax.device_put(stacked, dev)
-            # Dispatch is asynchronous: accelerators solve their shares at the same time.  XLA's
-            # CPU host devices were seen to stall when running these programs concurrently
-            # (jax 0.10), so on the CPU each share is finished before the next is started.
-            part = _run("batch", spec, stacked, solver, max_steps)
-            if on_cpu:
+            part = _run("batch", spec, stacked, solver, max_steps)  # asynchronous
+            if serial:
                 jax.block_until_ready(part)
             parts.append(part)
-        outs.append([np.concatenate([np.asarray(p[k]) for p in parts])
-                     for k in range(len(parts[0]))])
+        return idx, parts
+
+    def collect(idx, parts):
+        out = [np.concatenate([np.asarray(p[k]) for p in parts]) for k in range(len(parts[0]))]
+        for lane, i in enumerate(idx):
+            one = tuple(x[lane] for x in out)
+            results[i] = _finish(contours[i], inits[i], spec, free, one, 0.0)
         if bar is not None:
-            bar.update(min(size, n - start))
+            bar.update(len(idx))
+
+    t0 = time.perf_counter()
+    # Pipelined: the next chunk's initial poses and problems are built, and the previous
+    # chunk's results finished, while a chunk is being solved.
+    pending = None
+    for start in range(0, n, size):
+        nxt = dispatch(start)
+        if pending is not None:
+            collect(*pending)
+        pending = nxt
+    collect(*pending)
     seconds = (time.perf_counter() - t0) / n
-    for i in range(n):
-        one = tuple(x[i % size] for x in outs[i // size])
-        results.append(_finish(contours[i], inits[i], spec, free, one, seconds))
+    for r in results:
+        r.seconds = seconds
     if bar is not None:
         bar.close()
     return results
