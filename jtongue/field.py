@@ -81,6 +81,15 @@ def _primitive_geometry(P: jnp.ndarray, topo: Topology):
     return a, ab, invL2, n, inv_n2, valid, m, m_off, n_off
 
 
+def _centred(P: jnp.ndarray, points: jnp.ndarray, topo: Topology):
+    """Skeleton and points in the points' dtype, centred on the skeleton, and the primitives'
+    geometry (float32 keeps its digits in the expanded squares)."""
+    P = P.astype(points.dtype)
+    centre = jax.lax.stop_gradient(jnp.mean(P, axis=0))
+    P = P - centre
+    return P, points - centre, _primitive_geometry(P, topo)
+
+
 def field_from_skeleton(P: jnp.ndarray, rho: Any, points: jnp.ndarray,
                         topo: Topology = DEFAULT_TOPOLOGY) -> jnp.ndarray:
     """Potential at ``points`` (N, 3) of skeleton ``P`` (10, 3); not jitted (use inside jit).
@@ -90,12 +99,7 @@ def field_from_skeleton(P: jnp.ndarray, rho: Any, points: jnp.ndarray,
     each edge distance is computed once and shared by the edge charge and the triangle rims.
     """
     dtype = points.dtype
-    P = P.astype(dtype)
-    # Centre the problem on the skeleton so float32 keeps its digits in the expanded squares.
-    centre = jax.lax.stop_gradient(jnp.mean(P, axis=0))
-    P = P - centre
-    x = points - centre
-    a, ab, invL2, n, inv_n2, valid, m, m_off, n_off = _primitive_geometry(P, topo)
+    P, x, (a, ab, invL2, n, inv_n2, valid, m, m_off, n_off) = _centred(P, points, topo)
     x0, x1, x2 = x[:, 0], x[:, 1], x[:, 2]
     xx = x0 * x0 + x1 * x1 + x2 * x2
 
@@ -139,11 +143,7 @@ def field_from_skeleton_compact(P: jnp.ndarray, rho: Any, points: jnp.ndarray,
     Used where few points are evaluated many times inside a solver (contour fitting).
     """
     dtype = points.dtype
-    P = P.astype(dtype)
-    centre = jax.lax.stop_gradient(jnp.mean(P, axis=0))
-    P = P - centre
-    x = points - centre
-    a, ab, invL2, n, inv_n2, valid, m, m_off, n_off = _primitive_geometry(P, topo)
+    P, x, (a, ab, invL2, n, inv_n2, valid, m, m_off, n_off) = _centred(P, points, topo)
     rel = x[:, None, :] - a[None]  # (N, E, 3)
     t = jnp.clip(jnp.sum(rel * ab[None], -1) * invL2, 0.0, 1.0)
     diff = rel - t[..., None] * ab[None]
@@ -177,11 +177,7 @@ def _compact_terms(P: jnp.ndarray, points: jnp.ndarray, topo: Topology):
     closest point ``R``, the factor ``w / |x - R|^3`` and the barycentric weights of ``R``.
     """
     dtype = points.dtype
-    P = P.astype(dtype)
-    centre = jax.lax.stop_gradient(jnp.mean(P, axis=0))
-    P = P - centre
-    x = points - centre
-    a, ab, invL2, n, inv_n2, valid, m, m_off, n_off = _primitive_geometry(P, topo)
+    P, x, (a, ab, invL2, n, inv_n2, valid, m, m_off, n_off) = _centred(P, points, topo)
     eps = _eps(dtype)
     ne = len(topo.edges)
     xs = [x[:, k : k + 1] for k in range(3)]  # (N, 1) each
@@ -286,11 +282,7 @@ def field_and_gradient_from_skeleton(P, rho, points, topo: Topology = DEFAULT_TO
     to ``P`` and ``rho`` through ordinary autodiff.
     """
     dtype = points.dtype
-    P = P.astype(dtype)
-    centre = jax.lax.stop_gradient(jnp.mean(P, axis=0))
-    P = P - centre
-    x = points - centre
-    a, ab, invL2, n, inv_n2, valid, m, m_off, n_off = _primitive_geometry(P, topo)
+    P, x, (a, ab, invL2, n, inv_n2, valid, m, m_off, n_off) = _centred(P, points, topo)
     x0, x1, x2 = x[:, 0], x[:, 1], x[:, 2]
 
     def dot(v):
