@@ -232,16 +232,34 @@ def _lift(pts2):
     return jnp.concatenate([pts2, jnp.zeros_like(pts2[:, :1])], axis=1)
 
 
-def _surface_distance(P, rho, V0, pts2, steps: int = 8):
-    """Distance (mm) of midsagittal points to the surface, by Newton projection in z = 0."""
-    def step(x, _):
+#: Newton steps of the target -> surface projection, and its convergence threshold (mm).
+_PROJECTION_STEPS = 10
+PROJECTION_TOL_MM = 1e-6
+
+
+def _surface_distance(P, rho, V0, pts2, steps: int = _PROJECTION_STEPS):
+    """Distance (mm) of midsagittal points to the surface, by Newton projection in z = 0.
+
+    Newton's method runs on the effective distance ``h = rho / f - rho / V0`` (exactly the
+    distance next to a flat part of the skeleton or a point charge, where Newton on ``f`` itself
+    would overshoot far from the surface), with every step at most twice ``|h|`` long.
+    Returns the distances and the final ``|h|`` (mm) per point: not converged where it is
+    above :data:`PROJECTION_TOL_MM`.
+    """
+    def h_and_grad(x):
         f, g = field_and_gradient_from_skeleton(P, rho, _lift(x))
-        g = g[:, :2]
-        x = x - ((f - V0) / jnp.maximum(jnp.sum(g * g, -1), 1e-300))[:, None] * g
-        return x, None
+        f = jnp.maximum(f, 1e-300)
+        return rho / f - rho / V0, (-rho / (f * f))[:, None] * g[:, :2]
+
+    def step(x, _):
+        h, gh = h_and_grad(x)
+        dx = (h / jnp.maximum(jnp.sum(gh * gh, -1), 1e-300))[:, None] * gh
+        length = jnp.sqrt(jnp.sum(dx * dx, -1))
+        dx = dx * jnp.minimum(1.0, 2.0 * jnp.abs(h) / jnp.maximum(length, 1e-300))[:, None]
+        return x - dx, None
 
     x, _ = jax.lax.scan(step, pts2, None, length=steps)
-    return jnp.linalg.norm(x - pts2, axis=-1)
+    return jnp.linalg.norm(x - pts2, axis=-1), jnp.abs(h_and_grad(x)[0])
 
 
 def _pieces(u, spec: _Spec, prob: _Problem):
@@ -315,9 +333,11 @@ def _solve(spec: _Spec, prob: _Problem, solver_name: str, max_steps: int):
     dtheta_du = jnp.asarray(spec.scale) * jnp.where(jnp.asarray(spec.is_log), vals, 1.0)
     J = J_u / dtheta_du[None, :] * (prob.target_w > 0)[:, None]
     steps = sol.stats["num_steps"]
-    d_t = _surface_distance(*jax.lax.stop_gradient((skeleton(params), params.rho, params.V0)),
-                            prob.target)
-    return vec, u, outline, d_t, d_m, inside, ray_res, J, sol.result._value, steps, ok
+    d_t, proj_res = _surface_distance(
+        *jax.lax.stop_gradient((skeleton(params), params.rho, params.V0)), prob.target)
+    proj_res = jnp.where(prob.target_w > 0, proj_res, 0.0)
+    return (vec, u, outline, d_t, d_m, inside, ray_res, proj_res, J, sol.result._value, steps,
+            ok)
 
 
 def tip_is_visible(contour: Contour) -> bool:
@@ -405,7 +425,8 @@ def _check_free(free) -> tuple[str, ...]:
 
 
 def _finish(contour, init, spec, free, out, seconds) -> FitResult:
-    vec, u, outline, d_t, d_m, inside, ray_res, J, result, steps, ok = (np.asarray(x) for x in out)
+    vec, u, outline, d_t, d_m, inside, ray_res, proj_res, J, result, steps, ok = (
+        np.asarray(x) for x in out)
     n = len(contour.points)
     d_t = np.abs(d_t[:n])
     keep = inside > 0.5
@@ -435,13 +456,18 @@ def _finish(contour, init, spec, free, out, seconds) -> FitResult:
                for i, k in enumerate(free)}
     code = int(result)
     solver_ok = code == 0
-    converged = bool(finite and solver_ok and np.max(ray_res) < 1e-6)
+    rays_ok = np.max(ray_res) < 1e-6
+    n_far = int(np.sum(proj_res[:n] > PROJECTION_TOL_MM))
+    converged = bool(finite and solver_ok and rays_ok and n_far == 0)
     if not finite:
         message = "solver produced non-finite values; returning the initial pose"
     elif not solver_ok:
         message = "solver stopped without converging: " + _result_text(code)
-    elif np.max(ray_res) >= 1e-6:
+    elif not rays_ok:
         message = "model outline root finding did not converge on some rays"
+    elif n_far:
+        message = (f"the distance to the fitted surface did not converge for {n_far} of {n} "
+                   "target points (the surface is far from them)")
     else:
         message = "converged"
     return FitResult(

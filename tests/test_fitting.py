@@ -213,3 +213,33 @@ def test_batches_are_split_over_several_devices_and_come_back_in_order():
         assert np.allclose(r["first"], r["start"]), r
         # ... and recovers that contour's tip position
         assert abs(r["x0"][0] - r["x0"][1]) < 0.5 and abs(r["y0"][0] - r["y0"][1]) < 0.5, r
+
+
+def test_reported_target_distances_are_true_distances_near_and_far_from_the_surface():
+    """The reported target -> model distance (Newton projection) converges and equals the
+    Euclidean distance to the sagittal section, for points inside the tongue, next to it and
+    40 mm away (a poor fit must report its real, finite error)."""
+    import jax.numpy as jnp
+    from skimage import measure
+
+    from fitting._fit import PROJECTION_TOL_MM, _surface_distance
+    from jtongue.skeleton import skeleton
+
+    p = jtongue.ShapeParams.default()
+    P = skeleton(p)
+    xs, ys = np.linspace(-90, 40, 651), np.linspace(-90, 50, 701)
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    F = np.asarray(jtongue.field(p, np.stack([X, Y, np.zeros_like(X)], -1)))
+    sec = max(measure.find_contours(F, float(p.V0)), key=len)
+    sec = np.column_stack([np.interp(sec[:, 0], np.arange(len(xs)), xs),
+                           np.interp(sec[:, 1], np.arange(len(ys)), ys)])
+    rng = np.random.default_rng(0)
+    base = sec[rng.integers(0, len(sec), 200)]
+    out = base - np.asarray(P)[:4, :2].mean(0)
+    out /= np.linalg.norm(out, axis=1, keepdims=True)
+    offset = rng.choice([-3.0, -1.0, 2.0, 8.0, 20.0, 40.0], len(base))
+    q = base + offset[:, None] * out
+    d, res = (np.asarray(a) for a in _surface_distance(P, p.rho, p.V0, jnp.asarray(q)))
+    true = np.min(np.linalg.norm(q[:, None] - sec[None], axis=-1), axis=1)
+    assert np.all(res < PROJECTION_TOL_MM)
+    np.testing.assert_allclose(d, true, atol=0.05)  # the 0.2 mm grid's section
