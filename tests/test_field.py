@@ -180,12 +180,12 @@ def test_closed_form_skeleton_derivatives_equal_autodiff(degenerate):
     far = np.asarray(P).mean(0) + rng.normal(0, 20.0, (200, 3))
     x = jnp.asarray(np.concatenate([near, far]))
     rho = jnp.asarray(1.3)
-    np.testing.assert_allclose(field_compact_analytic(P, rho, x),
-                               field_from_skeleton_compact(P, rho, x), rtol=1e-12)
+    np.testing.assert_allclose(jax.jit(field_compact_analytic)(P, rho, x),
+                               jax.jit(field_from_skeleton_compact)(P, rho, x), rtol=1e-12)
     x_small = x[::10]
     if not degenerate:
-        jac = jax.jacfwd(field_compact_analytic, argnums=(0, 1, 2))
-        auto = jax.jacfwd(field_from_skeleton_compact, argnums=(0, 1, 2))
+        jac = jax.jit(jax.jacfwd(field_compact_analytic, argnums=(0, 1, 2)))
+        auto = jax.jit(jax.jacfwd(field_from_skeleton_compact, argnums=(0, 1, 2)))
         for got, want in zip(jac(P, rho, x_small), auto(P, rho, x_small), strict=True):
             assert np.all(np.isfinite(got))
             scale = float(jnp.max(jnp.abs(want)))
@@ -193,11 +193,14 @@ def test_closed_form_skeleton_derivatives_equal_autodiff(degenerate):
         return
     # Coincident points: how the derivative splits between P[2] and P[6] is a choice among
     # equally valid ones (ties), so compare tangents that keep them together.
+    def jvp(fn):
+        return jax.jit(lambda *tangents: jax.jvp(fn, (P, rho, x_small), tangents)[1])
+
+    got_jvp, want_jvp = jvp(field_compact_analytic), jvp(field_from_skeleton_compact)
     for seed in range(3):
         t = np.random.default_rng(seed).normal(size=(10, 3))
         t[6] = t[2]
         tangents = (jnp.asarray(t), jnp.asarray(0.2), jnp.ones_like(x_small))
-        _, got = jax.jvp(field_compact_analytic, (P, rho, x_small), tangents)
-        _, want = jax.jvp(field_from_skeleton_compact, (P, rho, x_small), tangents)
+        got, want = got_jvp(*tangents), want_jvp(*tangents)
         assert np.all(np.isfinite(got))
         np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12 * float(jnp.max(jnp.abs(want))))
