@@ -214,21 +214,7 @@ class ShapeParams(eqx.Module):
         Accepts the document written by :meth:`to_json` or a flat ``{field: value}`` mapping;
         fields left out take their :meth:`default` value.
         """
-        where = "params"
-        if isinstance(source, Mapping):
-            doc: Any = source
-        else:
-            text = str(source)
-            if isinstance(source, os.PathLike) or not text.lstrip().startswith("{"):
-                where = str(source)
-                try:
-                    text = Path(source).read_text()
-                except OSError as exc:
-                    raise ValueError(f"cannot read params file {where}: {exc}") from exc
-            try:
-                doc = json.loads(text)
-            except json.JSONDecodeError as exc:
-                raise ValueError(f"{where}: not valid JSON ({exc})") from exc
+        doc, where = read_json_source(source, "params")
         if not isinstance(doc, Mapping):
             raise ValueError(f"{where}: expected a JSON object")
         values = doc.get("params", doc)
@@ -271,6 +257,29 @@ def field_mask(names: Sequence[str]) -> np.ndarray:
     if unknown:
         raise ValueError(f"unknown ShapeParams field(s) {unknown}; valid: {list(FIELDS)}")
     return np.array([k in names for k in FIELDS])
+
+
+def read_json_source(source: str | os.PathLike | Mapping[str, Any], kind: str
+                     ) -> tuple[Any, str]:
+    """A JSON document from a file path, JSON text or an already parsed mapping.
+
+    Returns the document and how error messages name it (the path, or ``kind``).  Raises
+    ``ValueError`` naming the file for an unreadable file or invalid JSON.
+    """
+    if isinstance(source, Mapping):
+        return source, kind
+    where = kind
+    text = str(source)
+    if isinstance(source, os.PathLike) or not text.lstrip().startswith("{"):
+        where = text
+        try:
+            text = Path(source).read_text()
+        except OSError as exc:
+            raise ValueError(f"cannot read {kind} file {where}: {exc}") from exc
+    try:
+        return json.loads(text), where
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{where}: not valid JSON ({exc})") from exc
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:

@@ -20,7 +20,7 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from ..params import FIELDS, ShapeParams, write_text_atomic
+from ..params import FIELDS, ShapeParams, read_json_source, write_text_atomic
 from ..speech.timeline import Segment, Timeline
 from .config import CoarticulationConfig
 from .lips import AUS
@@ -199,21 +199,7 @@ class Tracks:
     @classmethod
     def from_json(cls, source: str | os.PathLike | Mapping[str, Any]) -> Tracks:
         """Read what :meth:`to_json` wrote (a path, JSON text or a parsed mapping)."""
-        where = "tracks"
-        if isinstance(source, Mapping):
-            doc = source
-        else:
-            text = str(source)
-            if isinstance(source, os.PathLike) or not text.lstrip().startswith("{"):
-                where = text
-                try:
-                    text = Path(source).read_text()
-                except OSError as exc:
-                    raise ValueError(f"cannot read tracks file {where}: {exc}") from exc
-            try:
-                doc = json.loads(text)
-            except json.JSONDecodeError as exc:
-                raise ValueError(f"{where}: not valid JSON ({exc})") from exc
+        doc, where = read_json_source(source, "tracks")
         if not isinstance(doc, Mapping) or doc.get("format") != FORMAT:
             raise ValueError(f"{where}: not a {FORMAT} document")
         if list(doc["fields"]) != list(FIELDS) or [int(a) for a in doc["aus"]] != list(AUS):
