@@ -4,7 +4,9 @@
 * the same fit in a fresh process (persistent compilation cache warm), whole process;
 * SciPy ``least_squares`` (finite-difference Jacobian, trust-region reflective) on the same
   two-sided residuals computed with the plain NumPy reference model, from the same start;
-* ``fit_contours`` on a batch of 64 contours (warm), contours per second.
+* ``fit_contours`` on a batch of 64 contours (warm), contours per second;
+* ``fit_contours`` on a 64-frame vowel sequence (the presets interpolated, 0.3 mm noise): how
+  a realistic batch runs, where each chunk lasts as long as its slowest fit.
 Ratios are against the SciPy baseline measured in the same run.
 """
 
@@ -179,6 +181,12 @@ def main() -> None:
     batch = [contour + [dx, 0.0] for dx in np.linspace(-3, 3, 64)]
     fitting.fit_contours(batch)
     t_batch = timeit(lambda: fitting.fit_contours(batch), repeat=3)
+    seq = vowel_sequence(64)
+    seq_results = fitting.fit_contours(seq)
+    t_seq = timeit(lambda: fitting.fit_contours(seq), repeat=3)
+    seq_steps = np.array([r.steps for r in seq_results])
+    seq_rms = np.array([r.rms_mm for r in seq_results])
+    n_conv = sum(r.converged for r in seq_results)
     rows = [
         ("scipy least_squares, FD Jacobian, numpy model", f"{t_scipy:.2f} s",
          f"{rms_scipy:.3f} mm", f"{nfev} evals", "1.0x"),
@@ -190,10 +198,35 @@ def main() -> None:
          f"{t_scipy / np.median(cold):.1f}x"),
         ("fit_contours, 64 contours, warm", f"{t_batch:.2f} s",
          f"{64 / t_batch:.0f} contours/s", "", ""),
+        ("fit_contours, 64-frame vowel sequence, warm", f"{t_seq:.2f} s",
+         f"{64 / t_seq:.0f} contours/s",
+         f"steps {np.median(seq_steps):.0f}/{seq_steps.max()}", ""),
     ]
     print(f"one contour of {len(contour)} points, {len(DEFAULT_FREE)} free fields; "
           "ratios vs scipy")
     print(table(rows, ("variant", "time", "final RMS / rate", "work", "vs scipy")))
+    print(f"vowel sequence: median/max steps {np.median(seq_steps):.0f}/{seq_steps.max()}, "
+          f"two-sided RMS median {np.median(seq_rms):.3f} mm, max {seq_rms.max():.3f} mm "
+          f"(noise 0.3 mm), {n_conv}/64 converged")
+
+
+def vowel_sequence(n: int) -> list[np.ndarray]:
+    """An ultrasound-like sequence: the tongue moving through IY -> AA -> UW -> EH (linear
+    interpolation of the presets), model contours at ~2 mm spacing with 0.3 mm noise."""
+    from jtongue import presets
+
+    keys = ["IY", "AA", "UW", "EH"]
+    vecs = [np.asarray(presets.load(k).as_vector()) for k in keys]
+    rng = np.random.default_rng(5)
+    frames = []
+    for i in range(n):
+        u = i / (n - 1) * (len(vecs) - 1)
+        k = min(int(u), len(vecs) - 2)
+        w = u - k
+        p = jtongue.ShapeParams.from_vector((1 - w) * vecs[k] + w * vecs[k + 1])
+        c = data_synthetic.model_contour(p)[::4]
+        frames.append(c + rng.normal(0, 0.3, c.shape))
+    return frames
 
 
 if __name__ == "__main__":

@@ -28,20 +28,28 @@ def natural_cubic_spline(s: np.ndarray, P: np.ndarray, s_new: np.ndarray) -> np.
     M = np.zeros_like(P)  # second derivatives; zero at both ends (natural)
     if n > 2:
         # h[i-1] M[i-1] + 2 (h[i-1] + h[i]) M[i] + h[i] M[i+1] = 6 (slope[i] - slope[i-1])
-        diag = 2.0 * (h[:-1] + h[1:])
-        rhs = 6.0 * (slope[1:] - slope[:-1])
-        off = h[1:-1]
-        cp = np.zeros(n - 2)
-        dp = np.zeros_like(rhs)
+        # The recurrence is sequential, so it runs on Python floats (a tenth of the time of
+        # NumPy scalar operations), one list per coordinate; the same IEEE operations.
+        diag = (2.0 * (h[:-1] + h[1:])).tolist()
+        rhs = (6.0 * (slope[1:] - slope[:-1])).T.tolist()
+        off = h[1:-1].tolist()
+        hl = h.tolist()
+        cp = [0.0] * (n - 2)
         cp[0] = off[0] / diag[0] if n > 3 else 0.0
-        dp[0] = rhs[0] / diag[0]
+        dens = [diag[0]] + [0.0] * (n - 3)
         for i in range(1, n - 2):
-            den = diag[i] - h[i] * cp[i - 1]
-            cp[i] = off[i] / den if i < n - 3 else 0.0
-            dp[i] = (rhs[i] - h[i] * dp[i - 1]) / den
-        M[n - 2] = dp[-1]
-        for i in range(n - 4, -1, -1):
-            M[i + 1] = dp[i] - cp[i] * M[i + 2]
+            dens[i] = diag[i] - hl[i] * cp[i - 1]
+            cp[i] = off[i] / dens[i] if i < n - 3 else 0.0
+        for d, r in enumerate(rhs):
+            dp = [0.0] * (n - 2)
+            dp[0] = r[0] / diag[0]
+            for i in range(1, n - 2):
+                dp[i] = (r[i] - hl[i] * dp[i - 1]) / dens[i]
+            m = [0.0] * n
+            m[n - 2] = dp[-1]
+            for i in range(n - 4, -1, -1):
+                m[i + 1] = dp[i] - cp[i] * m[i + 2]
+            M[:, d] = m
     k = np.clip(np.searchsorted(s, s_new, side="right") - 1, 0, n - 2)
     a = s_new - s[k]
     b = s[k + 1] - s_new

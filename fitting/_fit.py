@@ -33,9 +33,10 @@ from jtongue.field import field_and_gradient_from_skeleton, field_compact_analyt
 from jtongue.palate import Palate
 from jtongue.params import FIELDS, POSITIVE_FIELDS, ShapeParams
 from jtongue.skeleton import skeleton
+from jtongue.topology import DEFAULT_TOPOLOGY, MIDSAGITTAL_TOPOLOGY, Topology
 
 from ._contour import Contour, extend_ends, prepare_contour
-from ._init import initial_params
+from ._init import initial_candidates, initial_params
 from ._outline import N_RAYS, outline_points, polyline_signed_distance
 
 #: Fields a fit moves by default: tip position, median lengths and angles, thickness.
@@ -53,7 +54,7 @@ _PRIOR_SIGMA = {**{k: math.inf for k in ("x0", "y0", "z0")}, **{k: 0.5 for k in 
 EXTENT_SOFTNESS_MM = 1.0
 #: Length (mm) of the zone at each end of the target where the extent test applies.
 END_ZONE_MM = 5.0
-PALATE_WEIGHT = 3.0
+PALATE_WEIGHT = 10.0
 PALATE_SOFTNESS_MM = 0.3
 
 SOLVERS = ("levenberg-marquardt", "gauss-newton", "bfgs")
@@ -157,6 +158,8 @@ class _Problem(eqx.Module):
 
     base: jnp.ndarray  # (23,) full parameter vector, fixed fields
     z0: jnp.ndarray  # (p,) transformed initial values of the free fields
+    base_alt: jnp.ndarray  # (23,) a second starting pose (the fit starts from the better one)
+    z0_alt: jnp.ndarray  # (p,)
     z_neutral: jnp.ndarray  # (p,) transformed neutral values
     target: jnp.ndarray  # (Nb, 2)
     target_w: jnp.ndarray  # (Nb,) arc weights, 0 = padding
@@ -177,14 +180,39 @@ class _Spec(eqx.Module):
     is_log: tuple[bool, ...] = eqx.field(static=True)
     scale: tuple[float, ...] = eqx.field(static=True)
     prior: tuple[float, ...] = eqx.field(static=True)
+    #: The skeleton stays mirror-symmetric about z = 0 throughout the fit, so the field in the
+    #: midsagittal plane is computed from one of every mirrored pair of primitives.
+    symmetric: bool = eqx.field(static=True, default=False)
+
+    @property
+    def topology(self):
+        return MIDSAGITTAL_TOPOLOGY if self.symmetric else DEFAULT_TOPOLOGY
 
 
-def _spec(free: tuple[str, ...]) -> _Spec:
+#: Fields whose fitting (or whose unequal fixed values) makes the skeleton asymmetric.
+_LATERAL_FIELDS = ("z0", *(f"l{i}" for i in range(4, 10)), *(f"c{i}" for i in range(4, 10)))
+
+
+def is_symmetric(params: ShapeParams) -> bool:
+    """Whether the skeleton of ``params`` is mirror-symmetric about the midsagittal plane.
+
+    True when ``z0 = 0`` and the right and left lateral lengths and coronal angles are equal
+    (``l4 = l5``, ``c4 = c5`` and so on).
+    """
+    v = dict(zip(FIELDS, host_vector(params), strict=True))
+    return (v["z0"] == 0.0 and all(v[f"{k}{i}"] == v[f"{k}{i + 1}"]
+                                   for k in ("l", "c") for i in (4, 6, 8)))
+
+
+def _spec(free: tuple[str, ...], symmetric: bool = False) -> _Spec:
+    """``symmetric``: the fixed fields give a symmetric skeleton (:func:`is_symmetric`); the
+    fit then keeps it symmetric unless ``free`` holds a lateral field or ``z0``."""
     return _Spec(
         free_idx=tuple(FIELDS.index(k) for k in free),
         is_log=tuple(k in POSITIVE_FIELDS for k in free),
         scale=tuple(_SCALE[k] for k in free),
         prior=tuple(0.0 if math.isinf(_PRIOR_SIGMA[k]) else 1.0 / _PRIOR_SIGMA[k] for k in free),
+        symmetric=bool(symmetric) and not set(free) & set(_LATERAL_FIELDS),
     )
 
 
@@ -237,7 +265,8 @@ _PROJECTION_STEPS = 10
 PROJECTION_TOL_MM = 1e-6
 
 
-def _surface_distance(P, rho, V0, pts2, steps: int = _PROJECTION_STEPS):
+def _surface_distance(P, rho, V0, pts2, steps: int = _PROJECTION_STEPS,
+                      topo: Topology = DEFAULT_TOPOLOGY):
     """Distance (mm) of midsagittal points to the surface, by Newton projection in z = 0.
 
     Newton's method runs on the effective distance ``h = rho / f - rho / V0`` (exactly the
@@ -247,7 +276,7 @@ def _surface_distance(P, rho, V0, pts2, steps: int = _PROJECTION_STEPS):
     above :data:`PROJECTION_TOL_MM`.
     """
     def h_and_grad(x):
-        f, g = field_and_gradient_from_skeleton(P, rho, _lift(x))
+        f, g = field_and_gradient_from_skeleton(P, rho, _lift(x), topo)
         f = jnp.maximum(f, 1e-300)
         return rho / f - rho / V0, (-rho / (f * f))[:, None] * g[:, :2]
 
@@ -266,10 +295,11 @@ def _pieces(u, spec: _Spec, prob: _Problem):
     vec = _vector(spec, prob, u)
     params = ShapeParams.from_vector(vec)
     P = skeleton(params)
-    outline, ray_res = outline_points(P, params.rho, params.V0)
+    topo = spec.topology
+    outline, ray_res = outline_points(P, params.rho, params.V0, topo)
     # target -> model: the effective distance rho/f - rho/V0, zero exactly on the surface and
     # equal to the Euclidean distance next to a flat part of the skeleton or a cap
-    f_t = field_compact_analytic(P, params.rho, _lift(prob.target))
+    f_t = field_compact_analytic(P, params.rho, _lift(prob.target), topo)
     d_t = params.rho / f_t - params.rho / params.V0
     # model -> target, within the target's extent
     d_m, foot = polyline_signed_distance(outline, prob.dense, prob.dense_mask)
@@ -312,8 +342,24 @@ def _make_solver(name: str):
     raise ValueError(f"unknown solver {name!r}; use one of {', '.join(SOLVERS)}")
 
 
+def _start(spec: _Spec, prob: _Problem) -> _Problem:
+    """``prob`` starting from whichever of its two poses has the lower loss."""
+    u0 = jnp.zeros(len(spec.free_idx))
+
+    def loss(base, z0):
+        p = eqx.tree_at(lambda q: (q.base, q.z0), prob, (base, z0))
+        r = _residuals(u0, (spec, p))
+        return jnp.where(jnp.all(jnp.isfinite(r)), jnp.sum(r * r), jnp.inf)
+
+    use_alt = loss(prob.base_alt, prob.z0_alt) < loss(prob.base, prob.z0)
+    return eqx.tree_at(lambda q: (q.base, q.z0), prob,
+                       (jnp.where(use_alt, prob.base_alt, prob.base),
+                        jnp.where(use_alt, prob.z0_alt, prob.z0)))
+
+
 def _solve(spec: _Spec, prob: _Problem, solver_name: str, max_steps: int):
     solver = _make_solver(solver_name)
+    prob = _start(spec, prob)
     u0 = jnp.zeros(len(spec.free_idx))
     args = (spec, prob)
     if solver_name == "bfgs":
@@ -334,10 +380,17 @@ def _solve(spec: _Spec, prob: _Problem, solver_name: str, max_steps: int):
     J = J_u / dtheta_du[None, :] * (prob.target_w > 0)[:, None]
     steps = sol.stats["num_steps"]
     d_t, proj_res = _surface_distance(
-        *jax.lax.stop_gradient((skeleton(params), params.rho, params.V0)), prob.target)
+        *jax.lax.stop_gradient((skeleton(params), params.rho, params.V0)), prob.target,
+        topo=spec.topology)
     proj_res = jnp.where(prob.target_w > 0, proj_res, 0.0)
     return (vec, u, outline, d_t, d_m, inside, ray_res, proj_res, J, sol.result._value, steps,
-            ok)
+            ok, prob.base)
+
+
+def _candidates(contour: Contour, free: tuple[str, ...]) -> tuple[ShapeParams, ShapeParams]:
+    """The grid-search and the refined initial pose of a contour (the thickness is refined
+    only when the fit moves it)."""
+    return initial_candidates(contour.dense, fit_thickness="V0" in free or "rho" in free)
 
 
 def tip_is_visible(contour: Contour) -> bool:
@@ -361,7 +414,7 @@ def tip_is_visible(contour: Contour) -> bool:
 
 def _problem(contour: Contour, init: ShapeParams, spec: _Spec, palate: Palate | None,
              n_target: int, n_dense: int, tip: str = "auto",
-             prior_weight: float = PRIOR_WEIGHT) -> _Problem:
+             prior_weight: float = PRIOR_WEIGHT, alt: ShapeParams | None = None) -> _Problem:
     T = contour.points
     C, D = fit_polyline(contour)
     n_ext = len(D) - len(C)
@@ -384,12 +437,14 @@ def _problem(contour: Contour, init: ShapeParams, spec: _Spec, palate: Palate | 
     zone = END_ZONE_MM / seg
     end_segments = np.array([head + zone, head + len(C) - 1 - zone])
     vec = host_vector(init)
+    vec_alt = vec if alt is None else host_vector(alt)
     neutral = host_vector(ShapeParams.default())
     # NumPy leaves: the compiled program takes them as they are (no per-array device dispatch)
     f64 = np.float64
     return _Problem(
         base=vec.astype(f64),
         z0=_transform(spec, vec).astype(f64),
+        base_alt=vec_alt.astype(f64), z0_alt=_transform(spec, vec_alt).astype(f64),
         z_neutral=_transform(spec, neutral).astype(f64),
         target=target, target_w=tw, dense=dense, dense_mask=dmask, ends=ends.astype(f64),
         end_segments=end_segments.astype(f64),
@@ -425,8 +480,10 @@ def _check_free(free) -> tuple[str, ...]:
 
 
 def _finish(contour, init, spec, free, out, seconds) -> FitResult:
-    vec, u, outline, d_t, d_m, inside, ray_res, proj_res, J, result, steps, ok = (
+    vec, u, outline, d_t, d_m, inside, ray_res, proj_res, J, result, steps, ok, start = (
         np.asarray(x) for x in out)
+    if not np.array_equal(start, host_vector(init)):  # the fit started from the other pose
+        init = ShapeParams.from_dict(dict(zip(FIELDS, start, strict=True)), validate=False)
     n = len(contour.points)
     d_t = np.abs(d_t[:n])
     keep = inside > 0.5
@@ -487,10 +544,12 @@ def _result_text(code: int) -> str:
 
 
 def initial_pose(contour_mm, *, base: ShapeParams | None = None) -> ShapeParams:
-    """The starting pose :func:`fit_contour` builds from a contour's own geometry.
+    """The refined starting pose :func:`fit_contour` builds from a contour's own geometry.
 
     ``base`` supplies the fields the contour does not determine (lateral lengths, coronal
-    angles, rho, V0); default :meth:`ShapeParams.default`.
+    angles, rho) and the thickness the breakpoint search starts from; default
+    :meth:`ShapeParams.default`.  :func:`fit_contour` without ``init`` also tries the unrefined
+    grid-search pose and starts from the one with the lower loss.
     """
     return initial_params(prepare_contour(contour_mm).dense, base=base)
 
@@ -541,13 +600,14 @@ def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
         raise ValueError(f"unknown solver {solver!r}; use one of {', '.join(SOLVERS)}")
     free = _check_free(free)
     contour = prepare_contour(contour_mm, name=name)
+    alt = None
     if init is None:
-        init = initial_params(contour.dense)
+        alt, init = _candidates(contour, free)
     else:
         init.validate()
-    spec = _spec(free)
+    spec = _spec(free, is_symmetric(init))
     prob = _problem(contour, init, spec, palate, _bucket(len(contour.points)),
-                    _bucket(len(fit_polyline(contour)[1])), tip, prior_weight)
+                    _bucket(len(fit_polyline(contour)[1])), tip, prior_weight, alt)
     t0 = time.perf_counter()
     out = _run("one", spec, prob, solver, max_steps)
     jax.block_until_ready(out)
@@ -592,10 +652,11 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
     if not batch:
         raise ValueError("batch: no contours given")
     free = _check_free(free)
-    spec = _spec(free)
     contours = [prepare_contour(c, name=f"contour {i}") for i, c in enumerate(batch)]
     if init is not None:
         init.validate()
+    # initial poses from the contours keep the default (symmetric) lateral fields
+    spec = _spec(free, init is None or is_symmetric(init))
     nt = _bucket(max(len(c.points) for c in contours))
     nd = _bucket(max(len(fit_polyline(c)[1]) for c in contours))
     n_dev = jax.device_count()
@@ -613,14 +674,19 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
     # (jax 0.10), so there each device's share is finished before the next one is started.
     serial = n_dev > 1 and jax.default_backend() == "cpu"
     inits: list = [None] * n
+    alts: list = [None] * n
     results: list = [None] * n
 
     def dispatch(start):
         idx = list(range(start, min(start + size, n)))
         chunk = []
         for i in idx:
-            inits[i] = initial_params(contours[i].dense) if init is None else init
-            chunk.append(_problem(contours[i], inits[i], spec, palate, nt, nd, tip))
+            if init is None:
+                alts[i], inits[i] = _candidates(contours[i], free)
+            else:
+                inits[i] = init
+            chunk.append(_problem(contours[i], inits[i], spec, palate, nt, nd, tip,
+                                  alt=alts[i]))
         chunk = chunk + [chunk[-1]] * (size - len(chunk))  # padding lanes repeat a real one
         parts = []
         for d, dev in enumerate(jax.devices()):

@@ -6,6 +6,13 @@ contour is offset inwards by ``t`` (towards the tongue body), the tip point ``vl
 the breakpoints of the three-segment polyline that best follows the offset curve (a small grid
 search).  The root segment therefore already bends down into the pharynx when the contour does,
 instead of hanging straight back from the dorsum.
+
+That search assumes the base's thickness, which can be far from the tongue's.  The chain and
+the thickness are then refined together: the model's outline is, to first order, the chain's
+offset by ``t`` with round caps at its ends and bends, so the refinement minimises
+``sum (|p - R(p)| - t)^2`` over the contour's points ``p`` (``R(p)`` the closest point of the
+chain), a 9-parameter least-squares problem solved from three thickness starts at once.  The fit
+starts from whichever of the two poses has the lower loss.
 """
 
 from __future__ import annotations
@@ -47,19 +54,109 @@ def _segment_errors(C: np.ndarray, idx: np.ndarray) -> np.ndarray:
     return np.where((L >= 1e-9) & (B > A), err, np.inf)
 
 
-def initial_params(dense: np.ndarray, *, base: ShapeParams | None = None) -> ShapeParams:
-    """Initial :class:`ShapeParams` whose dorsal outline roughly follows ``dense`` (root -> tip).
+#: Thickness starts of the chain refinement, relative to the base's ``rho / V0``.
+_THICKNESS_STARTS = (1.0, 1.4, 1.8)
+#: Weight (per mm) that keeps the refined chain near the grid-search chain where the contour
+#: does not determine it (e.g. past the end of a contour without the tip).
+_CHAIN_PRIOR = 0.02
+_CHAIN_ITERATIONS = 30
 
-    Parameters
-    ----------
-    dense : (M, 2) mm
-        The contour, root first, densely sampled.
-    base : ShapeParams, optional
-        Values of the fields the contour does not determine (lateral lengths, coronal angles,
-        rho, V0); default :meth:`ShapeParams.default`.
-    """
-    base = ShapeParams.default() if base is None else base
-    t = float(base.rho) / float(base.V0)
+
+#: Shortest median segment (mm) the refinement accepts without a penalty.
+_MIN_SEGMENT_MM = 4.0
+
+
+def _chain_residuals(V: np.ndarray, t: np.ndarray, P: np.ndarray):
+    """``|p - R(p)| - t`` for chains ``V`` (S, 4, 2) and thicknesses ``t`` (S,), at points
+    ``P`` (N, 2): ``R(p)`` the chain's closest point; then ``max(0, L_min - L_i)`` for the
+    three segment lengths (a chain whose segment collapses is no tongue).  Returns (S, N + 3)
+    residuals and their (S, N + 3, 9) Jacobian w.r.t. the chain's 8 coordinates and ``t``.
+
+    Near the chain's ends and bends the closest point is a vertex, so the zero set is the
+    chain's offset with round caps: the model's outline (tip and root fans, bends) to first
+    order."""
+    S, N = V.shape[0], P.shape[0]
+    A, D = V[:, :-1], V[:, 1:] - V[:, :-1]  # (S, 3, 2)
+    L2 = np.maximum(np.sum(D * D, -1), 1e-12)  # (S, 3)
+    rx = P[None, :, None, 0] - A[:, None, :, 0]  # (S, N, 3)
+    ry = P[None, :, None, 1] - A[:, None, :, 1]
+    dx, dy = D[:, None, :, 0], D[:, None, :, 1]
+    tau = np.clip((rx * dx + ry * dy) / L2[:, None, :], 0.0, 1.0)
+    ex, ey = rx - tau * dx, ry - tau * dy
+    d2 = ex * ex + ey * ey
+    k = np.argmin(d2, axis=-1)  # (S, N)
+    s_i, n_i = np.ogrid[:S, :N]
+    dist = np.sqrt(np.maximum(d2[s_i, n_i, k], 1e-24))
+    nx, ny = ex[s_i, n_i, k] / dist, ey[s_i, n_i, k] / dist
+    tk = tau[s_i, n_i, k]
+    J = np.zeros((S, N + 3, 9))
+    for j in range(4):  # vertex j starts segment j and ends segment j - 1
+        w = np.zeros_like(tk)
+        if j < 3:
+            w = w + np.where(k == j, 1.0 - tk, 0.0)
+        if j > 0:
+            w = w + np.where(k == j - 1, tk, 0.0)
+        J[:, :N, 2 * j] = -w * nx
+        J[:, :N, 2 * j + 1] = -w * ny
+    J[:, :N, 8] = -1.0
+    L = np.sqrt(L2)
+    short = L < _MIN_SEGMENT_MM
+    u = D / L[..., None]  # d L_i / d V_{i+1} = u_i, d / d V_i = -u_i
+    for i in range(3):
+        g = np.where(short[:, i, None], u[:, i], 0.0)
+        J[:, N + i, 2 * i:2 * i + 2] = g
+        J[:, N + i, 2 * i + 2:2 * i + 4] = -g
+    r = np.concatenate([dist - t[:, None], np.maximum(_MIN_SEGMENT_MM - L, 0.0)], axis=1)
+    return r, J
+
+
+def _refine_chain(V: np.ndarray, t0: np.ndarray, P: np.ndarray, *,
+                  fit_thickness: bool = True) -> tuple[np.ndarray, float]:
+    """Levenberg-Marquardt on the chain and thickness from several thickness starts at once:
+    the chain whose round-capped offset by ``t`` best follows ``P`` (least squares, with a weak
+    pull towards the starting chain).  Returns the best chain (4, 2) and its thickness
+    (``t0[0]`` unchanged when ``fit_thickness`` is False)."""
+    if not fit_thickness:
+        t0 = t0[:1]
+    S = len(t0)
+    x0 = np.concatenate([np.broadcast_to(V.ravel(), (S, 8)), t0[:, None]], axis=1)
+    x = x0.copy()
+    eye = np.eye(9)
+    keep_t = 1.0 if fit_thickness else 0.0
+
+    def cost(x):
+        r, J = _chain_residuals(x[:, :8].reshape(S, 4, 2), x[:, 8], P)
+        J[..., 8] *= keep_t
+        r = np.concatenate([r, _CHAIN_PRIOR * (x - x0)], axis=1)
+        J = np.concatenate([J, np.broadcast_to(_CHAIN_PRIOR * eye, (S, 9, 9))], axis=1)
+        return r, J
+
+    r, J = cost(x)
+    c = np.sum(r * r, -1)
+    lam = np.full(S, 1e-2)
+    for _ in range(_CHAIN_ITERATIONS):
+        A = np.einsum("snp,snq->spq", J, J)
+        g = np.einsum("snp,sn->sp", J, r)
+        damp = lam[:, None] * (np.diagonal(A, axis1=1, axis2=2) + 1e-9)
+        dx = -np.linalg.solve(A + damp[:, :, None] * eye, g[..., None])[..., 0]
+        xn = x + dx
+        xn[:, 8] = np.maximum(xn[:, 8], 1.0)
+        rn, Jn = cost(xn)
+        cn = np.sum(rn * rn, -1)
+        better = cn < c
+        x = np.where(better[:, None], xn, x)
+        r = np.where(better[:, None], rn, r)
+        J = np.where(better[:, None, None], Jn, J)
+        c = np.where(better, cn, c)
+        lam = np.where(better, np.maximum(lam / 3.0, 1e-7), lam * 4.0)
+        if np.all(~better | (np.max(np.abs(dx), axis=1) < 1e-4)):
+            break
+    best = int(np.argmin(c))
+    return x[best, :8].reshape(4, 2), float(x[best, 8])
+
+
+def _grid_chain(dense: np.ndarray, t: float) -> np.ndarray:
+    """The median chain (4, 2), tip first, from the contour offset inwards by ``t``."""
     C = _resample(dense, 200)
     C = C + t * _inward_normals(C)
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(C, axis=0), axis=1))])
@@ -79,8 +176,11 @@ def initial_params(dense: np.ndarray, *, base: ShapeParams | None = None) -> Sha
     e = np.where(ok, e, np.inf)
     best = int(np.argmin(e))
     i2, i1 = int(cand[u1.flat[best]]), int(cand[u2.flat[best]])
-    i3, i0 = i_root, i_tip
-    v0, v1, v2, v3 = C[i0], C[i1], C[i2], C[i3]
+    return C[[i_tip, i1, i2, i_root]]
+
+
+def _chain_params(chain: np.ndarray, t: float, base: ShapeParams) -> ShapeParams:
+    v0, v1, v2, v3 = chain
 
     def angle(a, b):  # orientation of edge a -> b from -x, up positive
         d = b - a
@@ -92,8 +192,42 @@ def initial_params(dense: np.ndarray, *, base: ShapeParams | None = None) -> Sha
         return (x + math.pi) % (2 * math.pi) - math.pi
 
     return base.replace(
-        x0=float(v0[0]), y0=float(v0[1]), z0=0.0,
+        x0=float(v0[0]), y0=float(v0[1]), z0=0.0, V0=float(base.rho) / t,
         l1=float(np.linalg.norm(v1 - v0)), l2=float(np.linalg.norm(v2 - v1)),
         l3=float(np.linalg.norm(v3 - v2)),
         a1=t1, a2=wrap(t1 - t2), a3=wrap(t2 - t3),
     )
+
+
+def initial_candidates(dense: np.ndarray, *, base: ShapeParams | None = None,
+                       fit_thickness: bool = True) -> tuple[ShapeParams, ShapeParams]:
+    """The grid-search pose and its refinement (see :func:`initial_params`), in that order."""
+    base = ShapeParams.default() if base is None else base
+    t = float(base.rho) / float(base.V0)
+    chain = _grid_chain(dense, t)
+    geometric = _chain_params(chain, t, base)
+    chain, t_fit = _refine_chain(chain, t * np.asarray(_THICKNESS_STARTS), _resample(dense, 60),
+                                 fit_thickness=fit_thickness)
+    return geometric, _chain_params(chain, t_fit if fit_thickness else t, base)
+
+
+def initial_params(dense: np.ndarray, *, base: ShapeParams | None = None,
+                   refine: bool = True, fit_thickness: bool = True) -> ShapeParams:
+    """Initial :class:`ShapeParams` whose dorsal outline roughly follows ``dense`` (root -> tip).
+
+    Parameters
+    ----------
+    dense : (M, 2) mm
+        The contour, root first, densely sampled.
+    base : ShapeParams, optional
+        Values of the fields the contour does not determine (lateral lengths, coronal angles,
+        rho); default :meth:`ShapeParams.default`.  Its ``rho / V0`` is the thickness the grid
+        search assumes.
+    refine : bool
+        Refine the grid-search chain so that its round-capped offset follows the contour
+        (least squares); False returns the grid-search pose.
+    fit_thickness : bool
+        Let the refinement move the thickness too (``V0``; else ``base.V0`` is kept).
+    """
+    geometric, refined = initial_candidates(dense, base=base, fit_thickness=fit_thickness)
+    return refined if refine else geometric

@@ -14,11 +14,13 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jtongue.field import (
     field_and_gradient_from_skeleton,
     field_compact_analytic,
 )
+from jtongue.topology import DEFAULT_TOPOLOGY, Topology
 
 #: Rays per part of the outline, root to tip: root fan, edge 3, bend at vl2, edge 2,
 #: bend at vl1, edge 1, tip fan.
@@ -72,8 +74,13 @@ def dorsal_rays(P: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
     return jnp.concatenate(origins), jnp.concatenate(dirs)
 
 
-def outline_points(P: jnp.ndarray, rho, V0) -> tuple[jnp.ndarray, jnp.ndarray]:
-    """Surface points of the dorsal outline (N_RAYS, 2) and the final |g| residual per ray."""
+def outline_points(P: jnp.ndarray, rho, V0, topo: Topology = DEFAULT_TOPOLOGY
+                   ) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Surface points of the dorsal outline (N_RAYS, 2) and the final |g| residual per ray.
+
+    ``topo`` is the field's topology (static); for a mirror-symmetric skeleton
+    :data:`~jtongue.topology.MIDSAGITTAL_TOPOLOGY` gives the same outline at half the cost.
+    """
     o, d = dorsal_rays(P)
     t = rho / V0
 
@@ -82,7 +89,7 @@ def outline_points(P: jnp.ndarray, rho, V0) -> tuple[jnp.ndarray, jnp.ndarray]:
     Pc, rhoc, oc, dc, tc = jax.lax.stop_gradient((P, rho, o, d, t))
 
     def g_and_slope(s):
-        f, grad = field_and_gradient_from_skeleton(Pc, rhoc, _lift(oc + s[:, None] * dc))
+        f, grad = field_and_gradient_from_skeleton(Pc, rhoc, _lift(oc + s[:, None] * dc), topo)
         gs = -rhoc * jnp.sum(grad[:, :2] * dc, -1) / (f * f)
         return rhoc / f - tc, jnp.where(jnp.abs(gs) > 1e-3, gs, 1e-3)
 
@@ -93,13 +100,36 @@ def outline_points(P: jnp.ndarray, rho, V0) -> tuple[jnp.ndarray, jnp.ndarray]:
     s, _ = jax.lax.scan(step, jnp.full(o.shape[0], 1.0) * tc, None, length=_NEWTON_STEPS)
     g_c, gs = g_and_slope(s)
     # implicit-function derivative (closed-form field derivatives); value unchanged
-    g = rho / field_compact_analytic(P, rho, _lift(o + s[:, None] * d)) - t
+    g = rho / field_compact_analytic(P, rho, _lift(o + s[:, None] * d), topo) - t
     s_star = s - g / gs
     return o + s_star[:, None] * d, jnp.abs(g_c)
 
 
 def _lift(pts2):
     return jnp.concatenate([pts2, jnp.zeros_like(pts2[:, :1])], axis=1)
+
+
+#: Segments per section of the coarse pass of :func:`polyline_signed_distance`.
+SEARCH_STRIDE = 8
+
+
+def _nearest_segment(qs, ls, mask):
+    """Index (N,) of the nearest segment of polyline ``ls`` (M, 2) to every point ``qs``.
+
+    Written per coordinate, so the (N, segments) search is one fused elementwise pass.
+    """
+    ax, ay = ls[..., :-1, 0], ls[..., :-1, 1]
+    bx, by = ls[..., 1:, 0] - ax, ls[..., 1:, 1] - ay
+    inv_L2 = 1.0 / jnp.maximum(bx * bx + by * by, 1e-18)
+    rx = qs[:, 0:1] - ax
+    ry = qs[:, 1:2] - ay
+    t = jnp.clip((rx * bx + ry * by) * inv_L2, 0.0, 1.0)
+    dx = rx - t * bx
+    dy = ry - t * by
+    d2 = dx * dx + dy * dy
+    if mask is not None:
+        d2 = jnp.where(mask, d2, jnp.inf)
+    return jnp.argmin(d2, axis=-1)
 
 
 def polyline_signed_distance(q: jnp.ndarray, line: jnp.ndarray, mask=None):
@@ -110,22 +140,28 @@ def polyline_signed_distance(q: jnp.ndarray, line: jnp.ndarray, mask=None):
 
     The nearest segment is chosen on gradient-stopped values (the choice is piecewise
     constant), and only the distance to that one segment is differentiated: Jacobians then cost
-    O(N) instead of O(N M).
+    O(N) instead of O(N M).  A long line is searched in two passes: the nearest chord of
+    :data:`SEARCH_STRIDE` segments, then the segments of that chord's section and its two
+    neighbours.  On a smooth line (such as a contour's dense spline) this finds the nearest
+    segment for every point closer to the line than its radius of curvature.
     """
     qs, ls = jax.lax.stop_gradient((q, line))
-    # written per coordinate, so the (N, M) search is one fused elementwise pass
-    ax, ay = ls[:-1, 0], ls[:-1, 1]
-    bx, by = ls[1:, 0] - ax, ls[1:, 1] - ay
-    inv_L2 = 1.0 / jnp.maximum(bx * bx + by * by, 1e-18)
-    rx = qs[:, 0:1] - ax[None]
-    ry = qs[:, 1:2] - ay[None]
-    t = jnp.clip((rx * bx[None] + ry * by[None]) * inv_L2[None], 0.0, 1.0)
-    dx = rx - t * bx[None]
-    dy = ry - t * by[None]
-    d2 = dx * dx + dy * dy
-    if mask is not None:
-        d2 = jnp.where(mask[None, :], d2, jnp.inf)
-    k = jnp.argmin(d2, axis=1)
+    M = line.shape[0]
+    c = SEARCH_STRIDE
+    if M - 1 <= 4 * c:
+        k = _nearest_segment(qs, ls[None], None if mask is None else mask[None])
+    else:
+        n_sec = -(-(M - 1) // c)
+        knots = np.minimum(np.arange(n_sec + 1) * c, M - 1)
+        sec_mask = None if mask is None else mask[knots[:-1]][None]
+        sec = _nearest_segment(qs, ls[knots][None], sec_mask)  # (N,)
+        # fine segments of sections sec - 1 .. sec + 1 (indices clipped at the ends)
+        first = (sec - 1) * c
+        idx = jnp.clip(first[:, None] + jnp.arange(3 * c + 1), 0, M - 1)  # (N, 3c + 1)
+        win = ls[idx]  # (N, 3c + 1, 2)
+        win_mask = None if mask is None else mask[jnp.minimum(idx[:, :-1], M - 2)]
+        j = _nearest_segment(qs, win, win_mask)
+        k = jnp.minimum(jnp.take_along_axis(idx, j[:, None], axis=1)[:, 0], M - 2)
     # the chosen segment, differentiably
     ak = line[k]
     abk = line[k + 1] - ak

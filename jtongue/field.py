@@ -23,6 +23,7 @@ softening ``eps`` keeps it finite.
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import jax
@@ -125,7 +126,8 @@ def field_from_skeleton(P: jnp.ndarray, rho: Any, points: jnp.ndarray,
         inside = valid[k]
         for j in range(3):
             inside = inside & (dot(m[k, j]) >= m_off[k, j])
-        f = f + jax.lax.rsqrt(jnp.where(inside, h * h * inv_n2[k], rim) + eps)
+        f = f + float(topo.triangle_weights[k]) * jax.lax.rsqrt(
+            jnp.where(inside, h * h * inv_n2[k], rim) + eps)
     vpts = _take(P, np.nonzero(topo.vertex_weights)[0])
     for i, v in enumerate(np.nonzero(topo.vertex_weights)[0]):
         pv = vpts[i]
@@ -161,7 +163,7 @@ def field_from_skeleton_compact(P: jnp.ndarray, rho: Any, points: jnp.ndarray,
     d2_vert = jnp.sum((x[:, None, :] - _take(P, vidx)[None]) ** 2, -1)
     eps = _eps(dtype)
     f = (
-        jnp.sum(jax.lax.rsqrt(d2_tri + eps), -1)
+        jax.lax.rsqrt(d2_tri + eps) @ jnp.asarray(topo.triangle_weights, dtype)
         + jax.lax.rsqrt(d2_edge + eps) @ jnp.asarray(topo.edge_weights, dtype)
         + jax.lax.rsqrt(d2_vert + eps) @ topo.vertex_weights[vidx].astype(dtype)
     )
@@ -206,11 +208,12 @@ def _compact_terms(P: jnp.ndarray, points: jnp.ndarray, topo: Topology):
     inv_v = jax.lax.rsqrt(r_v[0] * r_v[0] + r_v[1] * r_v[1] + r_v[2] * r_v[2] + eps)
     w_e = jnp.asarray(topo.edge_weights, dtype)
     w_v = jnp.asarray(topo.vertex_weights[vidx], dtype)
-    f_unit = jnp.sum(inv_t, -1) + inv_e @ w_e + inv_v @ w_v
+    w_t = jnp.asarray(topo.triangle_weights, dtype)
+    f_unit = inv_t @ w_t + inv_e @ w_e + inv_v @ w_v
     # d f / d P_j = sum_i w_i lambda_ij (x - R_i) / |x - R_i|^3: the closest point R_i moves
     # with the skeleton by its barycentric weights (its own motion along the primitive does
     # not change the distance to first order).  A rim term acts through its nearest edge.
-    cube_t = inv_t * inv_t * inv_t
+    cube_t = w_t * inv_t * inv_t * inv_t
     out = jnp.where(inside, 0.0, cube_t)
     third = ~first & ~second
     beta = (w_e * inv_e * inv_e * inv_e  # (N, E): factor of x - R per edge
@@ -245,26 +248,28 @@ def _skeleton_derivative(pieces, n_points: int, topo: Topology, dtype) -> jnp.nd
     return jnp.stack(cols, axis=-1)
 
 
-@jax.custom_jvp
-def field_compact_analytic(P: jnp.ndarray, rho: Any, points: jnp.ndarray) -> jnp.ndarray:
-    """:func:`field_from_skeleton_compact` (default topology) with closed-form derivatives.
+@functools.partial(jax.custom_jvp, nondiff_argnums=(3,))
+def field_compact_analytic(P: jnp.ndarray, rho: Any, points: jnp.ndarray,
+                           topo: Topology = DEFAULT_TOPOLOGY) -> jnp.ndarray:
+    """:func:`field_from_skeleton_compact` with closed-form derivatives.
 
     Forward-mode derivatives (``jax.jvp``, ``jax.jacfwd``) with respect to the skeleton, rho
     and the points come from the closest points' barycentric weights (envelope theorem)
     instead of autodiff through the distance computations: one pass computes
     ``d f / d P`` (N, 10, 3) and every tangent is a small contraction with it.  This is the
-    kernel of the contour fit's Jacobians.
+    kernel of the contour fit's Jacobians.  ``topo`` is static (hashable); a contour fit of a
+    symmetric skeleton passes :data:`~jtongue.topology.MIDSAGITTAL_TOPOLOGY`.
     """
-    return jnp.asarray(rho, points.dtype) * _compact_terms(P, points, DEFAULT_TOPOLOGY)[0]
+    return jnp.asarray(rho, points.dtype) * _compact_terms(P, points, topo)[0]
 
 
 @field_compact_analytic.defjvp
-def _field_compact_analytic_jvp(primals, tangents):
+def _field_compact_analytic_jvp(topo, primals, tangents):
     P, rho, x = primals
     dP, drho, dx = tangents
     dtype = x.dtype
-    f_unit, pieces = _compact_terms(P, x, DEFAULT_TOPOLOGY)
-    D = _skeleton_derivative(pieces, P.shape[0], DEFAULT_TOPOLOGY, dtype)  # (N, n, 3)
+    f_unit, pieces = _compact_terms(P, x, topo)
+    D = _skeleton_derivative(pieces, P.shape[0], topo, dtype)  # (N, n, 3)
     rho = jnp.asarray(rho, dtype)
     # d f = rho (sum_j D_j . dP_j - sum_j D_j . dx) + f_unit drho
     dP = jnp.asarray(dP, dtype)
@@ -323,7 +328,7 @@ def field_and_gradient_from_skeleton(P, rho, points, topo: Topology = DEFAULT_TO
         hs = h * inv_n2[k]
         d2 = jnp.where(inside, h * hs, d2)
         r = tuple(jnp.where(inside, hs * n[k, i], r[i]) for i in range(3))
-        add(1.0, d2, r)
+        add(float(topo.triangle_weights[k]), d2, r)
     vidx = np.nonzero(topo.vertex_weights)[0]
     vpts = _take(P, vidx)
     for i, v in enumerate(vidx):

@@ -183,6 +183,12 @@ class ShapeParams(eqx.Module):
 
     def validate(self) -> ShapeParams:
         """Raise ``ValueError`` naming the first invalid field; return ``self`` otherwise."""
+        try:  # all fields at once (the common case: every field valid)
+            values = np.array([np.asarray(getattr(self, k), dtype=float) for k in FIELDS])
+            if np.all(np.isfinite(values)) and np.all(values[_POSITIVE_INDEX] > 0):
+                return self
+        except ValueError:  # fields of different shapes: check them one by one
+            pass
         for name in FIELDS:
             value = np.asarray(getattr(self, name), dtype=float)
             if not np.all(np.isfinite(value)):
@@ -226,6 +232,9 @@ class ShapeParams(eqx.Module):
             return cls.from_dict(values)
         except ValueError as exc:
             raise ValueError(f"{where}: {exc}") from exc
+
+
+_POSITIVE_INDEX = np.array([FIELDS.index(k) for k in POSITIVE_FIELDS])
 
 
 def _leaf(value: Any):

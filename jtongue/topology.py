@@ -109,11 +109,58 @@ class Topology:
         return w
 
     @cached_property
+    def triangle_weights(self) -> np.ndarray:
+        """+1 for every triangle."""
+        return np.ones(len(self.triangles))
+
+    @cached_property
     def total_weight(self) -> float:
         """Sum of all weights: the far field is ``rho * total_weight / |r|``."""
         return float(
-            len(self.triangles) + self.edge_weights.sum() + self.vertex_weights.sum()
+            self.triangle_weights.sum() + self.edge_weights.sum() + self.vertex_weights.sum()
         )
+
+    def midsagittal_half(self, mirror: np.ndarray | None = None) -> WeightedTopology:
+        """The primitives that give the field in the plane ``z = 0`` of a symmetric skeleton.
+
+        When the skeleton is mirror-symmetric about ``z = 0`` (``P[mirror] = P * (1, 1, -1)``),
+        a point in that plane is as far from a primitive as from its mirror image, so one of
+        every mirrored pair, with twice its weight, gives the same potential: about half the
+        work.  Its derivatives agree with the full field's along every symmetric motion of the
+        skeleton (the two functions are equal on the symmetric skeletons), which is all a fit
+        of a midsagittal contour moves while the lateral fields are held fixed.
+
+        Parameters
+        ----------
+        mirror : (n_points,) int array, optional
+            The mirror image of every point; default :data:`MIRROR`.
+        """
+        mirror = MIRROR if mirror is None else np.asarray(mirror)
+        tri_key = {tuple(sorted(t)): i for i, t in enumerate(self.triangles.tolist())}
+        keep, w_t = [], []
+        for i, t in enumerate(self.triangles.tolist()):
+            j = tri_key.get(tuple(sorted(mirror[t])))
+            if j is None:
+                raise ValueError("topology is not mirror-symmetric under the given mirror")
+            if j == i or i < j:
+                keep.append(i)
+                w_t.append(1.0 if j == i else 2.0)
+        tris = self.triangles[keep]
+        half = WeightedTopology(tris, np.asarray(w_t), np.zeros(0), np.zeros(0), self.n_points)
+        full_e = {tuple(e): w for e, w in zip(self.edges.tolist(), self.edge_weights,
+                                               strict=True)}
+        kept_e = {tuple(e) for e in half.edges.tolist()}
+        w_e = []
+        for e in half.edges.tolist():
+            m = tuple(sorted(mirror[e]))
+            w_e.append(full_e[tuple(e)] * (1.0 if m == tuple(e) or m in kept_e else 2.0))
+        w_v = np.zeros(self.n_points)
+        for v in range(self.n_points):
+            if mirror[v] == v:
+                w_v[v] = self.vertex_weights[v]
+            elif v < mirror[v]:
+                w_v[v] = 2.0 * self.vertex_weights[v]
+        return WeightedTopology(tris, np.asarray(w_t), np.asarray(w_e), w_v, self.n_points)
 
     @cached_property
     def boundary_loop(self) -> np.ndarray:
@@ -134,7 +181,42 @@ class Topology:
         return np.array(loop)
 
 
+@dataclass(frozen=True, eq=False)
+class WeightedTopology:
+    """A triangle table with explicit charge weights (see :meth:`Topology.midsagittal_half`).
+
+    Offers the attributes the field kernels read: ``triangles``, ``edges``,
+    ``triangle_edges``, ``triangle_weights``, ``edge_weights``, ``vertex_weights``,
+    ``n_points``.
+    """
+
+    triangles: np.ndarray
+    triangle_weights: np.ndarray
+    edge_weights: np.ndarray
+    vertex_weights: np.ndarray
+    n_points: int = 10
+
+    def __hash__(self) -> int:
+        return hash(tuple(np.asarray(a).tobytes() for a in (
+            self.triangles, self.triangle_weights, self.edge_weights, self.vertex_weights)))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, WeightedTopology) and hash(self) == hash(other)
+
+    edges = Topology.edges
+    triangle_edges = Topology.triangle_edges
+
+    @cached_property
+    def total_weight(self) -> float:
+        return float(
+            self.triangle_weights.sum() + self.edge_weights.sum() + self.vertex_weights.sum()
+        )
+
+
 DEFAULT_TOPOLOGY = Topology(TRIANGLES)
+#: One of every mirrored pair of primitives of :data:`DEFAULT_TOPOLOGY`, with doubled weights:
+#: the same potential in the plane z = 0 of a symmetric skeleton.
+MIDSAGITTAL_TOPOLOGY = DEFAULT_TOPOLOGY.midsagittal_half()
 EDGES = DEFAULT_TOPOLOGY.edges
 EDGE_WEIGHTS = DEFAULT_TOPOLOGY.edge_weights
 VERTEX_WEIGHTS = DEFAULT_TOPOLOGY.vertex_weights

@@ -204,3 +204,65 @@ def test_closed_form_skeleton_derivatives_equal_autodiff(degenerate):
         got, want = got_jvp(*tangents), want_jvp(*tangents)
         assert np.all(np.isfinite(got))
         np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12 * float(jnp.max(jnp.abs(want))))
+
+
+def _symmetric(p):
+    return p.replace(z0=0.0, l5=p.l4, l7=p.l6, l9=p.l8, c5=p.c4, c7=p.c6, c9=p.c8)
+
+
+def test_midsagittal_half_topology_gives_the_full_field_in_the_plane_of_a_symmetric_skeleton():
+    """One of every mirrored pair of primitives, with twice its weight: the same potential,
+    in-plane gradient and skeleton derivatives (along symmetric motions) at points in z = 0; a
+    different potential once the skeleton is asymmetric, so the condition is a real one."""
+    from data_synthetic import random_params
+    from jtongue.field import (
+        field_and_gradient_from_skeleton,
+        field_compact_analytic,
+        field_from_skeleton_compact,
+    )
+    from jtongue.skeleton import skeleton
+    from jtongue.topology import MIDSAGITTAL_TOPOLOGY as half
+
+    assert len(half.triangles) == 5 and len(half.edges) == 11
+    assert half.total_weight == DEFAULT_TOPOLOGY.total_weight == 1.0
+    rng = np.random.default_rng(11)
+    x = jnp.asarray(np.column_stack([rng.normal(-20, 25, 300), rng.normal(-10, 20, 300),
+                                     np.zeros(300)]))
+    rho = jnp.asarray(1.2)
+    full_fns = {
+        "unrolled": jax.jit(lambda P, x: field_from_skeleton(P, rho, x)),
+        "compact": jax.jit(lambda P, x: field_from_skeleton_compact(P, rho, x)),
+        "analytic": jax.jit(lambda P, x: field_compact_analytic(P, rho, x)),
+        "gradient": jax.jit(lambda P, x: field_and_gradient_from_skeleton(P, rho, x)[1][:, :2]),
+    }
+    half_fns = {
+        "unrolled": jax.jit(lambda P, x: field_from_skeleton(P, rho, x, half)),
+        "compact": jax.jit(lambda P, x: field_from_skeleton_compact(P, rho, x, half)),
+        "analytic": jax.jit(lambda P, x: field_compact_analytic(P, rho, x, half)),
+        # in-plane components (the z component, zero by symmetry, needs both halves)
+        "gradient": jax.jit(
+            lambda P, x: field_and_gradient_from_skeleton(P, rho, x, half)[1][:, :2]),
+    }
+    for seed in range(3):
+        p = _symmetric(random_params(seed))
+        P = skeleton(p)
+        for name in full_fns:
+            want, got = full_fns[name](P, x), half_fns[name](P, x)
+            # the sums differ in order only: rounding (the expanded squares of the unrolled
+            # kernel lose ~6 digits right next to the skeleton, f ~ 80 there)
+            np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-13, err_msg=name)
+        # forward derivative along a motion of the median fields (keeps the symmetry)
+        tangent = {k: 0.0 for k in FIELDS} | {"x0": 0.7, "l2": -1.3, "a2": 0.4, "a3": -0.2}
+
+        def outline_field(scale, topo, p=p):
+            q = jtongue.ShapeParams.from_dict(
+                {k: getattr(p, k) + scale * tangent[k] for k in FIELDS}, validate=False)
+            return field_compact_analytic(skeleton(q), rho, x, topo)
+
+        d_full = jax.jit(jax.jacfwd(lambda s: outline_field(s, DEFAULT_TOPOLOGY)))(0.0)
+        d_half = jax.jit(jax.jacfwd(lambda s: outline_field(s, half)))(0.0)
+        np.testing.assert_allclose(d_half, d_full, rtol=1e-9,
+                                   atol=1e-12 * float(jnp.max(jnp.abs(d_full))))
+    asym = skeleton(random_params(0).replace(l5=25.0, c5=0.9))
+    assert np.max(np.abs(np.asarray(half_fns["compact"](asym, x) - full_fns["compact"](asym, x)))
+                  ) > 1e-3

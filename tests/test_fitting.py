@@ -243,3 +243,61 @@ def test_reported_target_distances_are_true_distances_near_and_far_from_the_surf
     true = np.min(np.linalg.norm(q[:, None] - sec[None], axis=-1), axis=1)
     assert np.all(res < PROJECTION_TOL_MM)
     np.testing.assert_allclose(d, true, atol=0.05)  # the 0.2 mm grid's section
+
+
+def test_symmetric_fit_program_computes_the_same_residuals_and_jacobian():
+    """With a symmetric skeleton the fit evaluates half the primitives; its residuals and their
+    Jacobian equal the full field's, and it is used only where the skeleton stays symmetric."""
+    import jax
+    import jax.numpy as jnp
+
+    from fitting import _fit
+    from fitting._contour import prepare_contour
+
+    truth = jtongue.ShapeParams.default().replace(a2=0.9, l2=25.0)
+    c = prepare_contour(_contour(truth, step=3) + np.random.default_rng(2).normal(0, 0.2, (1, 2)))
+    init = fitting.initial_pose(c.points)
+    assert _fit.is_symmetric(init)
+    assert not _fit.is_symmetric(init.replace(l5=float(init.l5) + 1.0))
+    assert not _fit.is_symmetric(init.replace(z0=0.5))
+    sym, full = _fit._spec(DEFAULT_FREE, True), _fit._spec(DEFAULT_FREE, False)
+    assert sym.symmetric and not full.symmetric
+    assert not _fit._spec((*DEFAULT_FREE, "l4"), True).symmetric  # a lateral field moves
+    prob = _fit._problem(c, init, sym, None, 128, _fit._bucket(len(_fit.fit_polyline(c)[1])))
+    prob = jax.tree_util.tree_map(jnp.asarray, prob)
+    u = jnp.asarray(np.random.default_rng(0).normal(0, 0.3, len(DEFAULT_FREE)))
+    for spec_a, spec_b in ((sym, full),):
+        fa = jax.jit(lambda u: _fit._residuals(u, (spec_a, prob)))
+        fb = jax.jit(lambda u: _fit._residuals(u, (spec_b, prob)))
+        np.testing.assert_allclose(fa(u), fb(u), rtol=1e-9, atol=1e-12)
+        ja, jb = jax.jit(jax.jacfwd(fa))(u), jax.jit(jax.jacfwd(fb))(u)
+        np.testing.assert_allclose(ja, jb, rtol=1e-8, atol=1e-10 * float(jnp.max(jnp.abs(jb))))
+
+
+def test_two_pass_nearest_segment_search_equals_the_exhaustive_one():
+    """The model -> target distance searches a long target in sections, then within one: the
+    same distances and feet as trying every segment, for points up to ~10 mm off a curved,
+    padded line."""
+    import jax
+    import jax.numpy as jnp
+
+    from fitting import _outline
+
+    s = np.arange(0.0, 130.0, 0.5)
+    radius = 30.0 - 0.15 * s  # curvature rising towards the end, like a tip
+    line = np.column_stack([radius * np.cos(s / 25.0), radius * np.sin(s / 25.0)])
+    M = 512
+    padded = np.concatenate([line, np.repeat(line[-1:], M - len(line), 0)])
+    mask = np.arange(M - 1) < len(line) - 1
+    rng = np.random.default_rng(4)
+    q = line[rng.integers(0, len(line), 3000)] + rng.normal(0, 3.0, (3000, 2))
+    d, foot = (np.asarray(a) for a in jax.jit(_outline.polyline_signed_distance)(
+        jnp.asarray(q), jnp.asarray(padded), jnp.asarray(mask)))
+    # every segment, in NumPy
+    a, ab = line[:-1], np.diff(line, axis=0)
+    t = np.clip(np.einsum("nsk,sk->ns", q[:, None] - a[None], ab) / (ab * ab).sum(1), 0.0, 1.0)
+    d2 = ((q[:, None] - (a[None] + t[..., None] * ab[None])) ** 2).sum(-1)
+    k = d2.argmin(1)
+    assert np.sqrt(d2.min(1)).max() > 5.0  # the points reach well off the line
+    np.testing.assert_allclose(np.abs(d), np.sqrt(d2.min(1)), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(foot, k + t[np.arange(len(q)), k], rtol=0, atol=1e-9)
