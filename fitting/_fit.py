@@ -36,7 +36,7 @@ from jtongue.skeleton import skeleton
 from jtongue.topology import DEFAULT_TOPOLOGY, MIDSAGITTAL_TOPOLOGY, Topology
 
 from ._contour import Contour, extend_ends, prepare_contour
-from ._init import initial_candidates, initial_params
+from ._init import initial_candidates, initial_candidates_batch, initial_params
 from ._outline import N_RAYS, outline_points, polyline_signed_distance
 
 #: Fields a fit moves by default: tip position, median lengths and angles, thickness.
@@ -390,7 +390,11 @@ def _solve(spec: _Spec, prob: _Problem, solver_name: str, max_steps: int):
 def _candidates(contour: Contour, free: tuple[str, ...]) -> tuple[ShapeParams, ShapeParams]:
     """The grid-search and the refined initial pose of a contour (the thickness is refined
     only when the fit moves it)."""
-    return initial_candidates(contour.dense, fit_thickness="V0" in free or "rho" in free)
+    return initial_candidates(contour.dense, fit_thickness=_fits_thickness(free))
+
+
+def _fits_thickness(free: tuple[str, ...]) -> bool:
+    return "V0" in free or "rho" in free
 
 
 def tip_is_visible(contour: Contour) -> bool:
@@ -680,10 +684,13 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
     def dispatch(start):
         idx = list(range(start, min(start + size, n)))
         chunk = []
+        if init is None:  # the chunk's pose refinements solved together
+            cands = initial_candidates_batch([contours[i].dense for i in idx],
+                                             fit_thickness=_fits_thickness(free))
+            for i, (alt, ref) in zip(idx, cands, strict=True):
+                alts[i], inits[i] = alt, ref
         for i in idx:
-            if init is None:
-                alts[i], inits[i] = _candidates(contours[i], free)
-            else:
+            if init is not None:
                 inits[i] = init
             chunk.append(_problem(contours[i], inits[i], spec, palate, nt, nd, tip,
                                   alt=alts[i]))

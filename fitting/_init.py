@@ -68,18 +68,19 @@ _MIN_SEGMENT_MM = 4.0
 
 def _chain_residuals(V: np.ndarray, t: np.ndarray, P: np.ndarray):
     """``|p - R(p)| - t`` for chains ``V`` (S, 4, 2) and thicknesses ``t`` (S,), at points
-    ``P`` (N, 2): ``R(p)`` the chain's closest point; then ``max(0, L_min - L_i)`` for the
-    three segment lengths (a chain whose segment collapses is no tongue).  Returns (S, N + 3)
-    residuals and their (S, N + 3, 9) Jacobian w.r.t. the chain's 8 coordinates and ``t``.
+    ``P`` (S, N, 2) of each: ``R(p)`` the chain's closest point; then ``max(0, L_min - L_i)``
+    for the three segment lengths (a chain whose segment collapses is no tongue).  Returns
+    (S, N + 3) residuals and their (S, N + 3, 9) Jacobian w.r.t. the chain's 8 coordinates and
+    ``t``.
 
     Near the chain's ends and bends the closest point is a vertex, so the zero set is the
     chain's offset with round caps: the model's outline (tip and root fans, bends) to first
     order."""
-    S, N = V.shape[0], P.shape[0]
+    S, N = V.shape[0], P.shape[1]
     A, D = V[:, :-1], V[:, 1:] - V[:, :-1]  # (S, 3, 2)
     L2 = np.maximum(np.sum(D * D, -1), 1e-12)  # (S, 3)
-    rx = P[None, :, None, 0] - A[:, None, :, 0]  # (S, N, 3)
-    ry = P[None, :, None, 1] - A[:, None, :, 1]
+    rx = P[:, :, None, 0] - A[:, None, :, 0]  # (S, N, 3)
+    ry = P[:, :, None, 1] - A[:, None, :, 1]
     dx, dy = D[:, None, :, 0], D[:, None, :, 1]
     tau = np.clip((rx * dx + ry * dy) / L2[:, None, :], 0.0, 1.0)
     ex, ey = rx - tau * dx, ry - tau * dy
@@ -110,49 +111,72 @@ def _chain_residuals(V: np.ndarray, t: np.ndarray, P: np.ndarray):
     return r, J
 
 
-def _refine_chain(V: np.ndarray, t0: np.ndarray, P: np.ndarray, *,
-                  fit_thickness: bool = True) -> tuple[np.ndarray, float]:
-    """Levenberg-Marquardt on the chain and thickness from several thickness starts at once:
-    the chain whose round-capped offset by ``t`` best follows ``P`` (least squares, with a weak
-    pull towards the starting chain).  Returns the best chain (4, 2) and its thickness
-    (``t0[0]`` unchanged when ``fit_thickness`` is False)."""
+def _refine_chains(V: np.ndarray, t0: np.ndarray, P: np.ndarray, *,
+                   fit_thickness: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Levenberg-Marquardt on chain and thickness for C contours and S thickness starts at once.
+
+    The chain whose round-capped offset by ``t`` best follows the points (least squares, with a
+    weak pull towards the starting chain), per contour the best of its starts.  A contour's
+    starts stop together at the first iteration in which none of them takes a real step (or
+    after ``_CHAIN_ITERATIONS``), so its result does not depend on the other contours solved
+    with it.
+
+    Parameters
+    ----------
+    V : (C, 4, 2) starting chains; t0 : (C, S) starting thicknesses; P : (C, N, 2) points.
+    fit_thickness : bool
+        False keeps ``t0[:, 0]`` (and uses that start only).
+
+    Returns
+    -------
+    (C, 4, 2) chains and (C,) thicknesses.
+    """
     if not fit_thickness:
-        t0 = t0[:1]
-    S = len(t0)
-    x0 = np.concatenate([np.broadcast_to(V.ravel(), (S, 8)), t0[:, None]], axis=1)
+        t0 = t0[:, :1]
+    C, S = t0.shape
+    x0 = np.concatenate([np.repeat(V.reshape(C, 1, 8), S, axis=1), t0[..., None]], axis=2)
+    x0 = x0.reshape(C * S, 9)
+    P = np.repeat(P, S, axis=0)
     x = x0.copy()
     eye = np.eye(9)
     keep_t = 1.0 if fit_thickness else 0.0
 
-    def cost(x):
-        r, J = _chain_residuals(x[:, :8].reshape(S, 4, 2), x[:, 8], P)
+    def cost(x, rows):
+        r, J = _chain_residuals(x[:, :8].reshape(-1, 4, 2), x[:, 8], P[rows])
         J[..., 8] *= keep_t
-        r = np.concatenate([r, _CHAIN_PRIOR * (x - x0)], axis=1)
-        J = np.concatenate([J, np.broadcast_to(_CHAIN_PRIOR * eye, (S, 9, 9))], axis=1)
+        r = np.concatenate([r, _CHAIN_PRIOR * (x - x0[rows])], axis=1)
+        J = np.concatenate([J, np.broadcast_to(_CHAIN_PRIOR * eye, (len(x), 9, 9))], axis=1)
         return r, J
 
-    r, J = cost(x)
+    rows = np.arange(len(x))
+    r, J = cost(x, rows)
     c = np.sum(r * r, -1)
-    lam = np.full(S, 1e-2)
+    lam = np.full(len(x), 1e-2)
+    active = np.ones(len(x), dtype=bool)
     for _ in range(_CHAIN_ITERATIONS):
-        A = np.einsum("snp,snq->spq", J, J)
-        g = np.einsum("snp,sn->sp", J, r)
-        damp = lam[:, None] * (np.diagonal(A, axis1=1, axis2=2) + 1e-9)
+        a = np.nonzero(active)[0]  # rows still iterating (finished ones are not recomputed)
+        Ja, ra = J[a], r[a]
+        A = np.einsum("snp,snq->spq", Ja, Ja)
+        g = np.einsum("snp,sn->sp", Ja, ra)
+        damp = lam[a, None] * (np.diagonal(A, axis1=1, axis2=2) + 1e-9)
         dx = -np.linalg.solve(A + damp[:, :, None] * eye, g[..., None])[..., 0]
-        xn = x + dx
+        xn = x[a] + dx
         xn[:, 8] = np.maximum(xn[:, 8], 1.0)
-        rn, Jn = cost(xn)
+        rn, Jn = cost(xn, a)
         cn = np.sum(rn * rn, -1)
-        better = cn < c
-        x = np.where(better[:, None], xn, x)
-        r = np.where(better[:, None], rn, r)
-        J = np.where(better[:, None, None], Jn, J)
-        c = np.where(better, cn, c)
-        lam = np.where(better, np.maximum(lam / 3.0, 1e-7), lam * 4.0)
-        if np.all(~better | (np.max(np.abs(dx), axis=1) < 1e-4)):
+        better = cn < c[a]
+        acc = a[better]
+        x[acc], r[acc], J[acc], c[acc] = xn[better], rn[better], Jn[better], cn[better]
+        lam[a] = np.where(better, np.maximum(lam[a] / 3.0, 1e-7), lam[a] * 4.0)
+        # a contour's starts stop together, at the first iteration where none of them takes
+        # a real step (all rejected or negligible)
+        quiet = np.ones(len(x), dtype=bool)
+        quiet[a] = ~better | (np.max(np.abs(dx), axis=1) < 1e-4)
+        active &= ~np.repeat(quiet.reshape(C, S).all(axis=1), S)
+        if not active.any():
             break
-    best = int(np.argmin(c))
-    return x[best, :8].reshape(4, 2), float(x[best, 8])
+    best = np.argmin(c.reshape(C, S), axis=1) + S * np.arange(C)
+    return x[best, :8].reshape(C, 4, 2), x[best, 8]
 
 
 def _grid_chain(dense: np.ndarray, t: float) -> np.ndarray:
@@ -202,13 +226,20 @@ def _chain_params(chain: np.ndarray, t: float, base: ShapeParams) -> ShapeParams
 def initial_candidates(dense: np.ndarray, *, base: ShapeParams | None = None,
                        fit_thickness: bool = True) -> tuple[ShapeParams, ShapeParams]:
     """The grid-search pose and its refinement (see :func:`initial_params`), in that order."""
+    return initial_candidates_batch([dense], base=base, fit_thickness=fit_thickness)[0]
+
+
+def initial_candidates_batch(denses, *, base: ShapeParams | None = None,
+                             fit_thickness: bool = True) -> list[tuple[ShapeParams, ShapeParams]]:
+    """:func:`initial_candidates` of several contours, the refinements solved together."""
     base = ShapeParams.default() if base is None else base
     t = float(base.rho) / float(base.V0)
-    chain = _grid_chain(dense, t)
-    geometric = _chain_params(chain, t, base)
-    chain, t_fit = _refine_chain(chain, t * np.asarray(_THICKNESS_STARTS), _resample(dense, 60),
-                                 fit_thickness=fit_thickness)
-    return geometric, _chain_params(chain, t_fit if fit_thickness else t, base)
+    chains = np.stack([_grid_chain(d, t) for d in denses])
+    pts = np.stack([_resample(d, 60) for d in denses])
+    starts = np.broadcast_to(t * np.asarray(_THICKNESS_STARTS), (len(denses), 3))
+    refined, t_fit = _refine_chains(chains, starts, pts, fit_thickness=fit_thickness)
+    return [(_chain_params(g, t, base), _chain_params(c, tf if fit_thickness else t, base))
+            for g, c, tf in zip(chains, refined, t_fit, strict=True)]
 
 
 def initial_params(dense: np.ndarray, *, base: ShapeParams | None = None,

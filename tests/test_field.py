@@ -254,7 +254,7 @@ def test_midsagittal_half_topology_gives_the_full_field_in_the_plane_of_a_symmet
         # forward derivative along a motion of the median fields (keeps the symmetry)
         tangent = {k: 0.0 for k in FIELDS} | {"x0": 0.7, "l2": -1.3, "a2": 0.4, "a3": -0.2}
 
-        def outline_field(scale, topo, p=p):
+        def outline_field(scale, topo, p=p, tangent=tangent):
             q = jtongue.ShapeParams.from_dict(
                 {k: getattr(p, k) + scale * tangent[k] for k in FIELDS}, validate=False)
             return field_compact_analytic(skeleton(q), rho, x, topo)

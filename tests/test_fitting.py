@@ -266,12 +266,11 @@ def test_symmetric_fit_program_computes_the_same_residuals_and_jacobian():
     prob = _fit._problem(c, init, sym, None, 128, _fit._bucket(len(_fit.fit_polyline(c)[1])))
     prob = jax.tree_util.tree_map(jnp.asarray, prob)
     u = jnp.asarray(np.random.default_rng(0).normal(0, 0.3, len(DEFAULT_FREE)))
-    for spec_a, spec_b in ((sym, full),):
-        fa = jax.jit(lambda u: _fit._residuals(u, (spec_a, prob)))
-        fb = jax.jit(lambda u: _fit._residuals(u, (spec_b, prob)))
-        np.testing.assert_allclose(fa(u), fb(u), rtol=1e-9, atol=1e-12)
-        ja, jb = jax.jit(jax.jacfwd(fa))(u), jax.jit(jax.jacfwd(fb))(u)
-        np.testing.assert_allclose(ja, jb, rtol=1e-8, atol=1e-10 * float(jnp.max(jnp.abs(jb))))
+    fa = jax.jit(lambda u: _fit._residuals(u, (sym, prob)))
+    fb = jax.jit(lambda u: _fit._residuals(u, (full, prob)))
+    np.testing.assert_allclose(fa(u), fb(u), rtol=1e-9, atol=1e-12)
+    ja, jb = jax.jit(jax.jacfwd(fa))(u), jax.jit(jax.jacfwd(fb))(u)
+    np.testing.assert_allclose(ja, jb, rtol=1e-8, atol=1e-10 * float(jnp.max(jnp.abs(jb))))
 
 
 def test_two_pass_nearest_segment_search_equals_the_exhaustive_one():
@@ -301,3 +300,35 @@ def test_two_pass_nearest_segment_search_equals_the_exhaustive_one():
     assert np.sqrt(d2.min(1)).max() > 5.0  # the points reach well off the line
     np.testing.assert_allclose(np.abs(d), np.sqrt(d2.min(1)), rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(foot, k + t[np.arange(len(q)), k], rtol=0, atol=1e-9)
+
+
+def test_thick_tongue_fits_to_the_noise_from_its_own_geometry():
+    """The grid-search pose assumes the default thickness; on a much thicker tongue (a vowel
+    preset, ~17 mm) the refined pose recovers the thickness and the fit reaches the noise level
+    instead of a collapsed-segment minimum.  Batch and single fits build the same poses."""
+    from fitting._contour import prepare_contour
+    from fitting._fit import host_vector
+    from fitting._init import initial_candidates, initial_candidates_batch
+    from jtongue import presets
+
+    truth = presets.load("IY")
+    rng = np.random.default_rng(5)
+    clean = data_synthetic.model_contour(truth)[::4]
+    c = clean + rng.normal(0.0, 0.3, clean.shape)
+    dense = prepare_contour(c).dense
+    geometric, refined = initial_candidates(dense)
+    assert float(geometric.V0) == float(jtongue.ShapeParams.default().V0)
+    t_true = float(truth.rho / truth.V0)
+    assert abs(float(refined.rho / refined.V0) - t_true) < 0.15 * t_true
+    r = fitting.fit_contour(c)
+    assert r.converged, r.message
+    # noise 0.3 mm; from the grid-search pose alone: 0.36 mm after 124 steps
+    assert r.rms_mm < 0.3, r.rms_mm
+    assert r.steps < 50, r.steps
+    assert any(np.array_equal(host_vector(r.initial_params), host_vector(p))
+               for p in (geometric, refined))
+    other = prepare_contour(clean[5:] + rng.normal(0.0, 0.3, clean[5:].shape)).dense
+    for one, both in zip([initial_candidates(dense), initial_candidates(other)],
+                         initial_candidates_batch([dense, other]), strict=True):
+        for a, b in zip(one, both, strict=True):
+            np.testing.assert_array_equal(host_vector(a), host_vector(b))
