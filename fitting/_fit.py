@@ -547,15 +547,19 @@ def _result_text(code: int) -> str:
         return f"optimistix result code {code}"
 
 
-def initial_pose(contour_mm, *, base: ShapeParams | None = None) -> ShapeParams:
+def initial_pose(contour_mm, *, base: ShapeParams | None = None,
+                 fit_thickness: bool = True) -> ShapeParams:
     """The refined starting pose :func:`fit_contour` builds from a contour's own geometry.
 
     ``base`` supplies the fields the contour does not determine (lateral lengths, coronal
     angles, rho) and the thickness the breakpoint search starts from; default
-    :meth:`ShapeParams.default`.  :func:`fit_contour` without ``init`` also tries the unrefined
-    grid-search pose and starts from the one with the lower loss.
+    :meth:`ShapeParams.default`.  With ``fit_thickness=False`` the pose keeps ``base``'s
+    thickness (``V0``), as a fit that holds ``V0`` fixed needs.  :func:`fit_contour` without
+    ``init`` also tries the unrefined grid-search pose and starts from the one with the lower
+    loss.
     """
-    return initial_params(prepare_contour(contour_mm).dense, base=base)
+    return initial_params(prepare_contour(contour_mm).dense, base=base,
+                          fit_thickness=fit_thickness)
 
 
 def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,

@@ -57,7 +57,7 @@ def fit_vowel_images(image_dir: str | os.PathLike | None = None) -> dict[str, Fi
         base = ShapeParams.default().replace(V0=float(ShapeParams.default().rho) / t)
         results = {}
         for name, contour in contours.items():
-            init = initial_pose(contour, base=base)
+            init = initial_pose(contour, base=base, fit_thickness=False)  # one thickness
             fits = [fit_contour(contour, init=init, free=PRESET_FREE, palate=palate, tip=tip,
                                 prior_weight=PRESET_PRIOR_WEIGHT, name=f"{name}.png")
                     for tip in TIP_MODES]
