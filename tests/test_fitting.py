@@ -302,33 +302,39 @@ def test_two_pass_nearest_segment_search_equals_the_exhaustive_one():
     np.testing.assert_allclose(foot, k + t[np.arange(len(q)), k], rtol=0, atol=1e-9)
 
 
-def test_thick_tongue_fits_to_the_noise_from_its_own_geometry():
-    """The grid-search pose assumes the default thickness; on a much thicker tongue (a vowel
-    preset, ~17 mm) the refined pose recovers the thickness and the fit reaches the noise level
-    instead of a collapsed-segment minimum.  Batch and single fits build the same poses."""
+def test_thick_tongues_fit_to_the_noise_from_their_own_geometry():
+    """The grid-search pose assumes the default thickness (10 mm); the vowel presets are 17 mm
+    thick.  The refined pose recovers the thickness, and from it most fits reach the minimum the
+    true parameters reach instead of a collapsed-segment one, in far fewer steps (from the
+    grid-search pose alone: 3 of 7 within 0.02 mm, median 39 steps).  The loss keeps other
+    minima, so not every vowel is claimed.  Batch and single fits build the same poses."""
     from fitting._contour import prepare_contour
     from fitting._fit import host_vector
     from fitting._init import initial_candidates, initial_candidates_batch
     from jtongue import presets
 
-    truth = presets.load("IY")
     rng = np.random.default_rng(5)
-    clean = data_synthetic.model_contour(truth)[::4]
-    c = clean + rng.normal(0.0, 0.3, clean.shape)
-    dense = prepare_contour(c).dense
-    geometric, refined = initial_candidates(dense)
-    assert float(geometric.V0) == float(jtongue.ShapeParams.default().V0)
-    t_true = float(truth.rho / truth.V0)
-    assert abs(float(refined.rho / refined.V0) - t_true) < 0.15 * t_true
-    r = fitting.fit_contour(c)
-    assert r.converged, r.message
-    # noise 0.3 mm; from the grid-search pose alone: 0.36 mm after 124 steps
-    assert r.rms_mm < 0.3, r.rms_mm
-    assert r.steps < 50, r.steps
-    assert any(np.array_equal(host_vector(r.initial_params), host_vector(p))
-               for p in (geometric, refined))
-    other = prepare_contour(clean[5:] + rng.normal(0.0, 0.3, clean[5:].shape)).dense
-    for one, both in zip([initial_candidates(dense), initial_candidates(other)],
-                         initial_candidates_batch([dense, other]), strict=True):
+    at_truth, steps, denses = 0, [], []
+    for name in presets.names():
+        truth = presets.load(name)
+        clean = data_synthetic.model_contour(truth)[::4]
+        c = clean + rng.normal(0.0, 0.3, clean.shape)
+        dense = prepare_contour(c).dense
+        denses.append(dense)
+        geometric, refined = initial_candidates(dense)
+        assert float(geometric.V0) == float(jtongue.ShapeParams.default().V0)
+        t_true = float(truth.rho / truth.V0)
+        assert abs(float(refined.rho / refined.V0) - t_true) < 0.25 * t_true, name  # 10 mm: 41 %
+        r = fitting.fit_contour(c)
+        assert r.converged, (name, r.message)
+        assert any(np.array_equal(host_vector(r.initial_params), host_vector(p))
+                   for p in (geometric, refined))
+        best = fitting.fit_contour(c, init=truth)
+        at_truth += r.rms_mm < best.rms_mm + 0.02
+        steps.append(r.steps)
+    assert at_truth >= 5, at_truth
+    assert np.median(steps) <= 15, steps
+    for one, both in zip([initial_candidates(d) for d in denses[:3]],
+                         initial_candidates_batch(denses[:3]), strict=True):
         for a, b in zip(one, both, strict=True):
             np.testing.assert_array_equal(host_vector(a), host_vector(b))
