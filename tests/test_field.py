@@ -243,6 +243,15 @@ def test_midsagittal_half_topology_gives_the_full_field_in_the_plane_of_a_symmet
         "gradient": jax.jit(
             lambda P, x: field_and_gradient_from_skeleton(P, rho, x, half)[1][:, :2]),
     }
+    tangent = jnp.asarray([{"x0": 0.7, "l2": -1.3, "a2": 0.4, "a3": -0.2}.get(k, 0.0)
+                           for k in FIELDS])
+
+    def moved(scale, vec, topo):
+        return field_compact_analytic(
+            skeleton(jtongue.ShapeParams.from_vector(vec + scale * tangent)), rho, x, topo)
+
+    jac_full = jax.jit(jax.jacfwd(lambda s, v: moved(s, v, DEFAULT_TOPOLOGY)))
+    jac_half = jax.jit(jax.jacfwd(lambda s, v: moved(s, v, half)))
     for seed in range(3):
         p = _symmetric(random_params(seed))
         P = skeleton(p)
@@ -252,15 +261,9 @@ def test_midsagittal_half_topology_gives_the_full_field_in_the_plane_of_a_symmet
             # kernel lose ~6 digits right next to the skeleton, f ~ 80 there)
             np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-13, err_msg=name)
         # forward derivative along a motion of the median fields (keeps the symmetry)
-        tangent = {k: 0.0 for k in FIELDS} | {"x0": 0.7, "l2": -1.3, "a2": 0.4, "a3": -0.2}
-
-        def outline_field(scale, topo, p=p, tangent=tangent):
-            q = jtongue.ShapeParams.from_dict(
-                {k: getattr(p, k) + scale * tangent[k] for k in FIELDS}, validate=False)
-            return field_compact_analytic(skeleton(q), rho, x, topo)
-
-        d_full = jax.jit(jax.jacfwd(lambda s: outline_field(s, DEFAULT_TOPOLOGY)))(0.0)
-        d_half = jax.jit(jax.jacfwd(lambda s: outline_field(s, half)))(0.0)
+        vec = jnp.asarray(p.as_vector())
+        d_full, d_half = jac_full(0.0, vec), jac_half(0.0, vec)
+        assert float(jnp.max(jnp.abs(d_full))) > 1e-3  # the motion does move the field
         np.testing.assert_allclose(d_half, d_full, rtol=1e-9,
                                    atol=1e-12 * float(jnp.max(jnp.abs(d_full))))
     asym = skeleton(random_params(0).replace(l5=25.0, c5=0.9))

@@ -266,10 +266,14 @@ def test_symmetric_fit_program_computes_the_same_residuals_and_jacobian():
     prob = _fit._problem(c, init, sym, None, 128, _fit._bucket(len(_fit.fit_polyline(c)[1])))
     prob = jax.tree_util.tree_map(jnp.asarray, prob)
     u = jnp.asarray(np.random.default_rng(0).normal(0, 0.3, len(DEFAULT_FREE)))
-    fa = jax.jit(lambda u: _fit._residuals(u, (sym, prob)))
-    fb = jax.jit(lambda u: _fit._residuals(u, (full, prob)))
-    np.testing.assert_allclose(fa(u), fb(u), rtol=1e-9, atol=1e-12)
-    ja, jb = jax.jit(jax.jacfwd(fa))(u), jax.jit(jax.jacfwd(fb))(u)
+    def value_and_jacobian(spec):
+        def f(u):
+            return _fit._residuals(u, (spec, prob))
+
+        return jax.jit(lambda u: (f(u), jax.jacfwd(f)(u)))(u)
+
+    (ra, ja), (rb, jb) = value_and_jacobian(sym), value_and_jacobian(full)
+    np.testing.assert_allclose(ra, rb, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(ja, jb, rtol=1e-8, atol=1e-10 * float(jnp.max(jnp.abs(jb))))
 
 
