@@ -101,8 +101,13 @@ def _segments_intersect(P: np.ndarray, min_gap_mm: float = 5.0) -> tuple[int, in
     def cross(u, v):
         return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
 
-    # all pairs i < j - 1
-    i, j = np.triu_indices(n, k=2)
+    # pairs i < j - 1 whose bounding boxes overlap (the exact test only runs on those)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    overlap = ((lo[:, None, 0] <= hi[None, :, 0]) & (lo[None, :, 0] <= hi[:, None, 0])
+               & (lo[:, None, 1] <= hi[None, :, 1]) & (lo[None, :, 1] <= hi[:, None, 1]))
+    i, j = np.nonzero(np.triu(overlap, k=2))
+    if len(i) == 0:
+        return None
     r, s = d[i], d[j]
     qp = a[j] - a[i]
     den = cross(r, s)

@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from jtongue.field import field_and_gradient_from_skeleton, field_compact_analytic
+from jtongue.field import field_analytic, field_and_gradient_from_skeleton
 from jtongue.palate import Palate
 from jtongue.params import FIELDS, POSITIVE_FIELDS, ShapeParams
 from jtongue.skeleton import skeleton
@@ -299,7 +299,7 @@ def _pieces(u, spec: _Spec, prob: _Problem):
     outline, ray_res = outline_points(P, params.rho, params.V0, topo)
     # target -> model: the effective distance rho/f - rho/V0, zero exactly on the surface and
     # equal to the Euclidean distance next to a flat part of the skeleton or a cap
-    f_t = field_compact_analytic(P, params.rho, _lift(prob.target), topo)
+    f_t = field_analytic(P, params.rho, _lift(prob.target), topo)
     d_t = params.rho / f_t - params.rho / params.V0
     # model -> target, within the target's extent
     d_m, foot = polyline_signed_distance(outline, prob.dense, prob.dense_mask)

@@ -47,8 +47,10 @@ def _segment_errors(C: np.ndarray, idx: np.ndarray) -> np.ndarray:
     L = np.linalg.norm(d, axis=-1)
     n = np.stack([-d[..., 1], d[..., 0]], axis=-1) / np.maximum(L, 1e-300)[..., None]
     k = np.arange(len(C))
-    rel = C[None, None, :, :] - C[A][:, :, None, :]  # (K, K, M, 2)
-    dev = np.abs(rel[..., 0] * n[..., None, 0] + rel[..., 1] * n[..., None, 1])
+    K = len(idx)
+    # (C[k] - C[A]) . n for every pair and point: one matrix product
+    dev = np.abs((n.reshape(K * K, 2) @ C.T).reshape(K, K, -1)
+                 - np.sum(C[A] * n, axis=-1)[..., None])
     within = (k >= A[..., None]) & (k <= B[..., None])
     err = np.max(np.where(within, dev, 0.0), axis=-1)
     return np.where((L >= 1e-9) & (B > A), err, np.inf)

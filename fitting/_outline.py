@@ -17,8 +17,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jtongue.field import (
+    field_analytic,
     field_and_gradient_from_skeleton,
-    field_compact_analytic,
 )
 from jtongue.topology import DEFAULT_TOPOLOGY, Topology
 
@@ -100,7 +100,7 @@ def outline_points(P: jnp.ndarray, rho, V0, topo: Topology = DEFAULT_TOPOLOGY
     s, _ = jax.lax.scan(step, jnp.full(o.shape[0], 1.0) * tc, None, length=_NEWTON_STEPS)
     g_c, gs = g_and_slope(s)
     # implicit-function derivative (closed-form field derivatives); value unchanged
-    g = rho / field_compact_analytic(P, rho, _lift(o + s[:, None] * d), topo) - t
+    g = rho / field_analytic(P, rho, _lift(o + s[:, None] * d), topo) - t
     s_star = s - g / gs
     return o + s_star[:, None] * d, jnp.abs(g_c)
 

@@ -170,109 +170,118 @@ def field_from_skeleton_compact(P: jnp.ndarray, rho: Any, points: jnp.ndarray,
     return jnp.asarray(rho, dtype) * f
 
 
-def _compact_terms(P: jnp.ndarray, points: jnp.ndarray, topo: Topology):
-    """Closest points of every primitive, array-wise: what the analytic derivatives need.
+def _value_and_skeleton_derivative(P: jnp.ndarray, points: jnp.ndarray, topo: Topology):
+    """The potential for ``rho = 1`` and its derivative with respect to the skeleton points.
 
-    Written per coordinate on (N, primitives) arrays, so XLA fuses each stage into one
-    elementwise pass (no (N, primitives, 3) intermediates).  Returns ``(f_unit, pieces)``:
-    the potential for ``rho = 1`` and, per primitive kind, the components of ``x - R`` to the
-    closest point ``R``, the factor ``w / |x - R|^3`` and the barycentric weights of ``R``.
+    Returns ``(f_unit (N,), index, D)``: ``D`` (N, len(index), 3) is ``d f / d P[index]`` for
+    the skeleton points that the topology's primitives use (the others have zero derivative).
+
+    ``d f / d P_j = sum_i w_i lambda_ij (x - R_i) / |x - R_i|^3``: the closest point ``R_i`` of
+    primitive ``i`` moves with the skeleton by its barycentric weights ``lambda_ij`` (its own
+    motion along the primitive does not change the distance to first order, the envelope
+    theorem).  A triangle's rim term acts through its nearest edge.  The sum is unrolled over
+    the primitives, as in :func:`field_from_skeleton`, so every accumulator is an elementwise
+    expression over the points and the whole pass is one fused loop.
     """
-    dtype = points.dtype
     P, x, (a, ab, invL2, n, inv_n2, valid, m, m_off, n_off) = _centred(P, points, topo)
-    eps = _eps(dtype)
-    ne = len(topo.edges)
-    xs = [x[:, k : k + 1] for k in range(3)]  # (N, 1) each
-    # edges: closest point a + t ab
-    rel = [xs[k] - a[None, :, k] for k in range(3)]  # (N, E) each
-    t = jnp.clip((rel[0] * ab[:, 0] + rel[1] * ab[:, 1] + rel[2] * ab[:, 2]) * invL2, 0.0, 1.0)
-    r_e = [rel[k] - t * ab[:, k] for k in range(3)]  # x - R
-    d2_e = r_e[0] * r_e[0] + r_e[1] * r_e[1] + r_e[2] * r_e[2]
-    inv_e = jax.lax.rsqrt(d2_e + eps)
-    # triangles: the plane where x projects inside, else the nearest of the three rim edges
-    h = xs[0] * n[:, 0] + xs[1] * n[:, 1] + xs[2] * n[:, 2] - n_off  # (N, T)
-    side = [xs[0] * m[:, j, 0] + xs[1] * m[:, j, 1] + xs[2] * m[:, j, 2] - m_off[:, j]
-            for j in range(3)]  # 2-area coordinates times |n|^2
-    inside = (side[0] >= 0.0) & (side[1] >= 0.0) & (side[2] >= 0.0) & valid
-    te = topo.triangle_edges
-    sel = [jnp.asarray(_select(te[:, j], ne).T, dtype) for j in range(3)]  # (E, T) each
-    rims = [d2_e @ s for s in sel]  # (N, T) each
-    first = rims[0] <= jnp.minimum(rims[1], rims[2])
-    second = ~first & (rims[1] <= rims[2])
-    rim = jnp.where(first, rims[0], jnp.where(second, rims[1], rims[2]))
-    d2_t = jnp.where(inside, h * h * inv_n2, rim)
-    inv_t = jax.lax.rsqrt(d2_t + eps)
-    vidx = np.nonzero(topo.vertex_weights)[0]
-    pv = _take(P, vidx)
-    r_v = [xs[k] - pv[None, :, k] for k in range(3)]  # (N, V) each
-    inv_v = jax.lax.rsqrt(r_v[0] * r_v[0] + r_v[1] * r_v[1] + r_v[2] * r_v[2] + eps)
-    w_e = jnp.asarray(topo.edge_weights, dtype)
-    w_v = jnp.asarray(topo.vertex_weights[vidx], dtype)
-    w_t = jnp.asarray(topo.triangle_weights, dtype)
-    f_unit = inv_t @ w_t + inv_e @ w_e + inv_v @ w_v
-    # d f / d P_j = sum_i w_i lambda_ij (x - R_i) / |x - R_i|^3: the closest point R_i moves
-    # with the skeleton by its barycentric weights (its own motion along the primitive does
-    # not change the distance to first order).  A rim term acts through its nearest edge.
-    cube_t = w_t * inv_t * inv_t * inv_t
-    out = jnp.where(inside, 0.0, cube_t)
-    third = ~first & ~second
-    beta = (w_e * inv_e * inv_e * inv_e  # (N, E): factor of x - R per edge
-            + jnp.where(first, out, 0.0) @ sel[0].T + jnp.where(second, out, 0.0) @ sel[1].T
-            + jnp.where(third, out, 0.0) @ sel[2].T)
-    gamma = jnp.where(inside, cube_t * h * inv_n2, 0.0)  # x - R = h n / |n|^2 on the plane
-    lam_t = [s * inv_n2 for s in side]
-    c_v = w_v * inv_v * inv_v * inv_v
-    return f_unit, (r_e, t, beta, gamma, lam_t, n, r_v, c_v, vidx)
+    x0, x1, x2 = x[:, 0], x[:, 1], x[:, 2]
 
+    def dot(v):
+        return x0 * v[0] + x1 * v[1] + x2 * v[2]
 
-def _skeleton_derivative(pieces, n_points: int, topo: Topology, dtype) -> jnp.ndarray:
-    """``d f / d P`` (N, n_points, 3) for ``rho = 1`` from :func:`_compact_terms`' pieces."""
-    r_e, t, beta, gamma, lam_t, n, r_v, c_v, vidx = pieces
+    eps = _eps(points.dtype)
     E, T = topo.edges, topo.triangles
-    # edges: weight 1 - t on the first end point, t on the second
-    to_ends = jnp.asarray(np.concatenate([_select(E[:, 0], n_points),
-                                          _select(E[:, 1], n_points)]), dtype)  # (2E, n)
-    bt = beta * t
-    ends = jnp.concatenate([beta - bt, bt], axis=1)  # (N, 2E)
-    # triangles: the weight of vertex k+2 is the k-th side coordinate
-    opp = np.roll(T, -2, axis=1)
-    to_opp = jnp.asarray(np.concatenate([_select(opp[:, j], n_points) for j in range(3)]),
-                         dtype)  # (3T, n)
-    lam = jnp.concatenate([gamma * lam_t[j] for j in range(3)], axis=1)  # (N, 3T)
-    to_vert = jnp.asarray(_select(vidx, n_points), dtype)  # (V, n)
-    cols = []
-    for k in range(3):
-        nk = jnp.tile(n[:, k], 3)  # (3T,)
-        cols.append((ends * jnp.tile(r_e[k], (1, 2))) @ to_ends + (lam * nk) @ to_opp
-                    + (c_v * r_v[k]) @ to_vert)
-    return jnp.stack(cols, axis=-1)
+    D: dict[int, list] = {}
+
+    def acc(j, c, r):
+        j = int(j)
+        D[j] = [c * r[k] for k in range(3)] if j not in D else [D[j][k] + c * r[k]
+                                                              for k in range(3)]
+
+    edges = []  # (|x - R|^2, x - R, t) with R = a + t ab
+    for e in range(len(E)):
+        s = dot(ab[e]) - jnp.sum(a[e] * ab[e])
+        t = jnp.clip(s * invL2[e], 0.0, 1.0)
+        r = (x0 - a[e, 0] - t * ab[e, 0], x1 - a[e, 1] - t * ab[e, 1], x2 - a[e, 2] - t * ab[e, 2])
+        edges.append((r[0] * r[0] + r[1] * r[1] + r[2] * r[2], r, t))
+    f = jnp.zeros_like(x0)
+    beta: list = [None] * len(E)  # per edge: the factor of x - R, shared by its two end points
+
+    def add_beta(e, c):
+        beta[e] = c if beta[e] is None else beta[e] + c
+
+    for e in np.nonzero(topo.edge_weights)[0]:
+        inv = jax.lax.rsqrt(edges[e][0] + eps)
+        w = float(topo.edge_weights[e])
+        f = f + w * inv
+        add_beta(e, w * inv * inv * inv)
+    te = topo.triangle_edges
+    for k in range(len(T)):
+        w = float(topo.triangle_weights[k])
+        d0, d1, d2 = (edges[te[k, j]][0] for j in range(3))
+        first = d0 <= jnp.minimum(d1, d2)
+        second = ~first & (d1 <= d2)
+        rim = jnp.where(first, d0, jnp.where(second, d1, d2))
+        h = dot(n[k]) - n_off[k]  # (x - a) . n
+        side = [dot(m[k, j]) - m_off[k, j] for j in range(3)]  # area coordinates times |n|^2
+        inside = valid[k] & (side[0] >= 0.0) & (side[1] >= 0.0) & (side[2] >= 0.0)
+        inv = jax.lax.rsqrt(jnp.where(inside, h * h * inv_n2[k], rim) + eps)
+        f = f + w * inv
+        cube = w * inv * inv * inv
+        out = jnp.where(inside, 0.0, cube)
+        add_beta(te[k, 0], jnp.where(first, out, 0.0))
+        add_beta(te[k, 1], jnp.where(second, out, 0.0))
+        add_beta(te[k, 2], jnp.where(~first & ~second, out, 0.0))
+        # on the plane x - R = h n / |n|^2; vertex k+2's barycentric weight is side k / |n|^2
+        gamma = jnp.where(inside, cube * h * inv_n2[k] * inv_n2[k], 0.0)
+        for j in range(3):
+            acc(T[k, (j + 2) % 3], gamma * side[j], n[k])
+    for e in range(len(E)):
+        if beta[e] is not None:
+            _, r, t = edges[e]
+            bt = beta[e] * t
+            acc(E[e, 0], beta[e] - bt, r)
+            acc(E[e, 1], bt, r)
+    vidx = np.nonzero(topo.vertex_weights)[0]
+    vpts = _take(P, vidx)
+    for i, v in enumerate(vidx):
+        r = (x0 - vpts[i, 0], x1 - vpts[i, 1], x2 - vpts[i, 2])
+        inv = jax.lax.rsqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + eps)
+        w = float(topo.vertex_weights[v])
+        f = f + w * inv
+        acc(v, w * inv * inv * inv, r)
+    index = np.array(sorted(D))
+    flat = [D[j][k] for j in index for k in range(3)]
+    # The barrier makes XLA compute the accumulators in one pass and keep them: fused straight
+    # into the stack below, every one of them would recompute the shared distance terms.
+    f, flat = jax.lax.optimization_barrier((f, flat))
+    return f, index, jnp.stack(flat, axis=-1).reshape(x.shape[0], len(index), 3)
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(3,))
-def field_compact_analytic(P: jnp.ndarray, rho: Any, points: jnp.ndarray,
-                           topo: Topology = DEFAULT_TOPOLOGY) -> jnp.ndarray:
-    """:func:`field_from_skeleton_compact` with closed-form derivatives.
+def field_analytic(P: jnp.ndarray, rho: Any, points: jnp.ndarray,
+                   topo: Topology = DEFAULT_TOPOLOGY) -> jnp.ndarray:
+    """:func:`field_from_skeleton` with closed-form forward derivatives.
 
     Forward-mode derivatives (``jax.jvp``, ``jax.jacfwd``) with respect to the skeleton, rho
     and the points come from the closest points' barycentric weights (envelope theorem)
-    instead of autodiff through the distance computations: one pass computes
+    instead of autodiff through the distance computations: one fused pass computes
     ``d f / d P`` (N, 10, 3) and every tangent is a small contraction with it.  This is the
     kernel of the contour fit's Jacobians.  ``topo`` is static (hashable); a contour fit of a
     symmetric skeleton passes :data:`~jtongue.topology.MIDSAGITTAL_TOPOLOGY`.
     """
-    return jnp.asarray(rho, points.dtype) * _compact_terms(P, points, topo)[0]
+    return field_from_skeleton(P, rho, points, topo)
 
 
-@field_compact_analytic.defjvp
-def _field_compact_analytic_jvp(topo, primals, tangents):
+@field_analytic.defjvp
+def _field_analytic_jvp(topo, primals, tangents):
     P, rho, x = primals
     dP, drho, dx = tangents
     dtype = x.dtype
-    f_unit, pieces = _compact_terms(P, x, topo)
-    D = _skeleton_derivative(pieces, P.shape[0], topo, dtype)  # (N, n, 3)
+    f_unit, index, D = _value_and_skeleton_derivative(P, x, topo)
     rho = jnp.asarray(rho, dtype)
-    # d f = rho (sum_j D_j . dP_j - sum_j D_j . dx) + f_unit drho
-    dP = jnp.asarray(dP, dtype)
+    # d f = rho (sum_j D_j . dP_j - sum_j D_j . dx) + f_unit drho  (translation invariance)
+    dP = jnp.asarray(dP, dtype)[index]
     df = jnp.einsum("njk,jk->n", D, dP) - jnp.einsum("njk,nk->n", D, jnp.asarray(dx, dtype))
     return rho * f_unit, rho * df + f_unit * jnp.asarray(drho, dtype)
 

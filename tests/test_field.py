@@ -167,7 +167,7 @@ def test_closed_form_skeleton_derivatives_equal_autodiff(degenerate):
     """The fit's Jacobian kernel: value and forward derivatives (skeleton, rho, points) equal
     autodiff of the array-wise field, for points inside triangles, near rims and near
     vertices, also for a skeleton with a zero-area triangle."""
-    from jtongue.field import field_compact_analytic, field_from_skeleton_compact
+    from jtongue.field import field_analytic, field_from_skeleton_compact
     from jtongue.skeleton import skeleton
 
     p = jtongue.ShapeParams.default().replace(a2=0.7, c6=0.4)
@@ -180,11 +180,11 @@ def test_closed_form_skeleton_derivatives_equal_autodiff(degenerate):
     far = np.asarray(P).mean(0) + rng.normal(0, 20.0, (200, 3))
     x = jnp.asarray(np.concatenate([near, far]))
     rho = jnp.asarray(1.3)
-    np.testing.assert_allclose(jax.jit(field_compact_analytic)(P, rho, x),
+    np.testing.assert_allclose(jax.jit(field_analytic)(P, rho, x),
                                jax.jit(field_from_skeleton_compact)(P, rho, x), rtol=1e-12)
     x_small = x[::10]
     if not degenerate:
-        jac = jax.jit(jax.jacfwd(field_compact_analytic, argnums=(0, 1, 2)))
+        jac = jax.jit(jax.jacfwd(field_analytic, argnums=(0, 1, 2)))
         auto = jax.jit(jax.jacfwd(field_from_skeleton_compact, argnums=(0, 1, 2)))
         for got, want in zip(jac(P, rho, x_small), auto(P, rho, x_small), strict=True):
             assert np.all(np.isfinite(got))
@@ -196,7 +196,7 @@ def test_closed_form_skeleton_derivatives_equal_autodiff(degenerate):
     def jvp(fn):
         return jax.jit(lambda *tangents: jax.jvp(fn, (P, rho, x_small), tangents)[1])
 
-    got_jvp, want_jvp = jvp(field_compact_analytic), jvp(field_from_skeleton_compact)
+    got_jvp, want_jvp = jvp(field_analytic), jvp(field_from_skeleton_compact)
     for seed in range(3):
         t = np.random.default_rng(seed).normal(size=(10, 3))
         t[6] = t[2]
@@ -216,8 +216,8 @@ def test_midsagittal_half_topology_gives_the_full_field_in_the_plane_of_a_symmet
     different potential once the skeleton is asymmetric, so the condition is a real one."""
     from data_synthetic import random_params
     from jtongue.field import (
+        field_analytic,
         field_and_gradient_from_skeleton,
-        field_compact_analytic,
         field_from_skeleton_compact,
     )
     from jtongue.skeleton import skeleton
@@ -232,13 +232,13 @@ def test_midsagittal_half_topology_gives_the_full_field_in_the_plane_of_a_symmet
     full_fns = {
         "unrolled": jax.jit(lambda P, x: field_from_skeleton(P, rho, x)),
         "compact": jax.jit(lambda P, x: field_from_skeleton_compact(P, rho, x)),
-        "analytic": jax.jit(lambda P, x: field_compact_analytic(P, rho, x)),
+        "analytic": jax.jit(lambda P, x: field_analytic(P, rho, x)),
         "gradient": jax.jit(lambda P, x: field_and_gradient_from_skeleton(P, rho, x)[1][:, :2]),
     }
     half_fns = {
         "unrolled": jax.jit(lambda P, x: field_from_skeleton(P, rho, x, half)),
         "compact": jax.jit(lambda P, x: field_from_skeleton_compact(P, rho, x, half)),
-        "analytic": jax.jit(lambda P, x: field_compact_analytic(P, rho, x, half)),
+        "analytic": jax.jit(lambda P, x: field_analytic(P, rho, x, half)),
         # in-plane components (the z component, zero by symmetry, needs both halves)
         "gradient": jax.jit(
             lambda P, x: field_and_gradient_from_skeleton(P, rho, x, half)[1][:, :2]),
@@ -247,7 +247,7 @@ def test_midsagittal_half_topology_gives_the_full_field_in_the_plane_of_a_symmet
                            for k in FIELDS])
 
     def moved(scale, vec, topo):
-        return field_compact_analytic(
+        return field_analytic(
             skeleton(jtongue.ShapeParams.from_vector(vec + scale * tangent)), rho, x, topo)
 
     jac_full = jax.jit(jax.jacfwd(lambda s, v: moved(s, v, DEFAULT_TOPOLOGY)))
