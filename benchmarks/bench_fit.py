@@ -181,7 +181,7 @@ def main() -> None:
     batch = [contour + [dx, 0.0] for dx in np.linspace(-3, 3, 64)]
     fitting.fit_contours(batch)
     t_batch = timeit(lambda: fitting.fit_contours(batch), repeat=3)
-    seq = vowel_sequence(64)
+    seq = data_synthetic.vowel_sequence(64)[0]
     seq_results = fitting.fit_contours(seq)
     t_seq = timeit(lambda: fitting.fit_contours(seq), repeat=3)
     seq_steps = np.array([r.steps for r in seq_results])
@@ -208,25 +208,6 @@ def main() -> None:
     print(f"vowel sequence: median/max steps {np.median(seq_steps):.0f}/{seq_steps.max()}, "
           f"two-sided RMS median {np.median(seq_rms):.3f} mm, max {seq_rms.max():.3f} mm "
           f"(noise 0.3 mm), {n_conv}/64 converged")
-
-
-def vowel_sequence(n: int) -> list[np.ndarray]:
-    """An ultrasound-like sequence: the tongue moving through IY -> AA -> UW -> EH (linear
-    interpolation of the presets), model contours at ~2 mm spacing with 0.3 mm noise."""
-    from jtongue import presets
-
-    keys = ["IY", "AA", "UW", "EH"]
-    vecs = [np.asarray(presets.load(k).as_vector()) for k in keys]
-    rng = np.random.default_rng(5)
-    frames = []
-    for i in range(n):
-        u = i / (n - 1) * (len(vecs) - 1)
-        k = min(int(u), len(vecs) - 2)
-        w = u - k
-        p = jtongue.ShapeParams.from_vector((1 - w) * vecs[k] + w * vecs[k + 1])
-        c = data_synthetic.model_contour(p)[::4]
-        frames.append(c + rng.normal(0, 0.3, c.shape))
-    return frames
 
 
 if __name__ == "__main__":

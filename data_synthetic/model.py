@@ -137,3 +137,36 @@ def random_params(seed: int | np.random.Generator, *, base: ShapeParams | None =
         f"random_params: no draw out of {max_tries} stayed inside the palate "
         f"(scale={scale}, tol_mm={tol_mm}); reduce scale or move base further inside"
     )
+
+
+def vowel_sequence(n: int = 64, *, vowels: tuple[str, ...] = ("IY", "AA", "UW", "EH"),
+                   noise_mm: float = 0.3, every: int = 4, seed: int = 5
+                   ) -> tuple[list[np.ndarray], list[ShapeParams]]:
+    """An ultrasound-like sequence of model contours moving through vowel presets.
+
+    The parameters move linearly from one preset of ``vowels`` to the next over ``n`` frames;
+    each frame is the model's dorsal outline, every ``every``-th point of the 0.5 mm sampling
+    (about 2 mm apart for the default), with Gaussian noise of ``noise_mm`` on both coordinates.
+
+    Returns
+    -------
+    contours : list of (N_i, 2) arrays, mm
+    params : list of ShapeParams
+        The true parameters of every frame.
+    """
+    from jtongue import presets
+
+    if n < 2 or len(vowels) < 2:
+        raise ValueError("vowel_sequence: need n >= 2 frames and at least two vowels")
+    vecs = [np.asarray(presets.load(k).as_vector()) for k in vowels]
+    rng = np.random.default_rng(seed)
+    contours, params = [], []
+    for i in range(n):
+        u = i / (n - 1) * (len(vecs) - 1)
+        k = min(int(u), len(vecs) - 2)
+        w = u - k
+        p = ShapeParams.from_vector((1 - w) * vecs[k] + w * vecs[k + 1])
+        c = model_contour(p)[::every]
+        contours.append(c + rng.normal(0, noise_mm, c.shape))
+        params.append(p)
+    return contours, params

@@ -117,6 +117,14 @@ class FitResult:
         The fitted upper outline over the target's extent, root -> tip.
     initial_params : ShapeParams
         The pose the solver started from.
+    noise_mm : float
+        Estimate of the contour's measurement noise: the RMS of successive differences of the
+        signed target -> model distances, divided by sqrt 2.  Differences cancel a smooth
+        misfit, so a fit whose ``rms_mm`` is well above ``noise_mm`` misses the contour's
+        shape, not just its noise.
+    starts : int
+        Starting poses solved: 2 when the fit from the first one ended well above the noise
+        and the other initial pose was tried too (the better fit is returned).
     """
 
     params: ShapeParams
@@ -135,6 +143,8 @@ class FitResult:
     model_contour_mm: np.ndarray
     initial_params: ShapeParams
     target_mm: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 2)))
+    noise_mm: float = math.nan
+    starts: int = 1
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (what ``jtongue fit --json`` prints)."""
@@ -145,6 +155,8 @@ class FitResult:
             "message": self.message,
             "steps": self.steps,
             "seconds": self.seconds,
+            "noise_mm": self.noise_mm if math.isfinite(self.noise_mm) else None,
+            "starts": self.starts,
             "free": list(self.free),
             "params": self.params.to_dict(),
             "std": {k: (v if math.isfinite(v) else None) for k, v in self.std.items()},
@@ -379,9 +391,10 @@ def _solve(spec: _Spec, prob: _Problem, solver_name: str, max_steps: int):
     dtheta_du = jnp.asarray(spec.scale) * jnp.where(jnp.asarray(spec.is_log), vals, 1.0)
     J = J_u / dtheta_du[None, :] * (prob.target_w > 0)[:, None]
     steps = sol.stats["num_steps"]
-    d_t, proj_res = _surface_distance(
+    d_proj, proj_res = _surface_distance(
         *jax.lax.stop_gradient((skeleton(params), params.rho, params.V0)), prob.target,
         topo=spec.topology)
+    d_t = jnp.where(d_t < 0.0, -d_proj, d_proj)  # signed like the effective distance: + outside
     proj_res = jnp.where(prob.target_w > 0, proj_res, 0.0)
     return (vec, u, outline, d_t, d_m, inside, ray_res, proj_res, J, sol.result._value, steps,
             ok, prob.base)
@@ -489,6 +502,7 @@ def _finish(contour, init, spec, free, out, seconds) -> FitResult:
     if not np.array_equal(start, host_vector(init)):  # the fit started from the other pose
         init = ShapeParams.from_dict(dict(zip(FIELDS, start, strict=True)), validate=False)
     n = len(contour.points)
+    noise = float(np.sqrt(np.sum(np.diff(d_t[:n]) ** 2) / (2 * (n - 1))))
     d_t = np.abs(d_t[:n])
     keep = inside > 0.5
     d_m_in = np.abs(d_m[keep])
@@ -536,7 +550,37 @@ def _finish(contour, init, spec, free, out, seconds) -> FitResult:
         model_to_target_mm=d_m_in, converged=converged, result=code, message=message,
         steps=int(steps), seconds=seconds, free=free, singular_values=sv, std=std,
         model_contour_mm=outline[keep], initial_params=init, target_mm=contour.points,
+        noise_mm=noise if math.isfinite(noise) else math.nan,
     )
+
+
+#: A fit from the automatic initial pose is solved again from the other candidate pose when
+#: its two-sided RMS exceeds this many times its :attr:`FitResult.noise_mm` (and
+#: :data:`RESTART_FLOOR_MM`), or when it did not converge.
+RESTART_FACTOR = 1.5
+RESTART_FLOOR_MM = 0.05
+
+
+def _needs_restart(r: FitResult) -> bool:
+    noise = r.noise_mm if math.isfinite(r.noise_mm) else 0.0
+    return not r.converged or r.rms_mm > max(RESTART_FACTOR * noise, RESTART_FLOOR_MM)
+
+
+def _other_pose(r: FitResult, alt: ShapeParams, ref: ShapeParams) -> ShapeParams | None:
+    """The candidate pose ``r`` did not start from (None when both are the same)."""
+    a, b = host_vector(alt), host_vector(ref)
+    if np.array_equal(a, b):
+        return None
+    return ref if np.array_equal(host_vector(r.initial_params), a) else alt
+
+
+def _better(a: FitResult, b: FitResult) -> FitResult:
+    """The better of two fits of one contour (converged first, then the lower RMS), with the
+    solves of both counted."""
+    best = a if (a.converged, -a.rms_mm) >= (b.converged, -b.rms_mm) else b
+    best.starts = a.starts + b.starts
+    best.seconds = a.seconds + b.seconds
+    return best
 
 
 def _result_text(code: int) -> str:
@@ -597,6 +641,10 @@ def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
     -------
     FitResult
         Failure is a value: ``converged=False`` with a ``message``; params are never NaN.
+        Without ``init`` there are two candidate poses (grid search and its refinement); the
+        fit starts from the one with the lower loss and, when it ends above
+        :data:`RESTART_FACTOR` times its own noise estimate (or does not converge), is solved
+        again from the other; the better of the two is returned (``starts == 2``).
 
     Raises
     ------
@@ -616,11 +664,19 @@ def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
     spec = _spec(free, is_symmetric(init))
     prob = _problem(contour, init, spec, palate, _bucket(len(contour.points)),
                     _bucket(len(fit_polyline(contour)[1])), tip, prior_weight, alt)
-    t0 = time.perf_counter()
-    out = _run("one", spec, prob, solver, max_steps)
-    jax.block_until_ready(out)
-    seconds = time.perf_counter() - t0
-    return _finish(contour, init, spec, free, out, seconds)
+    def solve(prob, init):
+        t0 = time.perf_counter()
+        out = _run("one", spec, prob, solver, max_steps)
+        jax.block_until_ready(out)
+        return _finish(contour, init, spec, free, out, time.perf_counter() - t0)
+
+    result = solve(prob, init)
+    other = _other_pose(result, alt, init) if alt is not None else None
+    if other is not None and _needs_restart(result):
+        again = _problem(contour, other, spec, palate, prob.target.shape[0],
+                         prob.dense.shape[0], tip, prior_weight)
+        result = _better(result, solve(again, other))
+    return result
 
 
 def fit_contours(batch, init: ShapeParams | None = None, free=None,
@@ -642,7 +698,9 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
     -------
     list of FitResult
         One per contour, in order.  ``seconds`` is the batch's wall time (initial poses,
-        solves and results) divided evenly.
+        solves and results) divided evenly.  Without ``init``, a fit that ends well above its
+        noise estimate is solved again from the other candidate pose, as in
+        :func:`fit_contour`; those restarts run as extra chunks after the batch.
 
     Notes
     -----
@@ -685,15 +743,19 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
     alts: list = [None] * n
     results: list = [None] * n
 
-    def dispatch(start):
-        idx = list(range(start, min(start + size, n)))
+    def dispatch(idx, forced=None):
+        """Start solving contours ``idx`` (at most one chunk); ``forced``: their starting
+        poses (a restart), else the automatic candidates or ``init``."""
         chunk = []
-        if init is None:  # the chunk's pose refinements solved together
+        if forced is None and init is None:  # the chunk's pose refinements solved together
             cands = initial_candidates_batch([contours[i].dense for i in idx],
                                              fit_thickness=_fits_thickness(free))
             for i, (alt, ref) in zip(idx, cands, strict=True):
                 alts[i], inits[i] = alt, ref
-        for i in idx:
+        for k, i in enumerate(idx):
+            if forced is not None:
+                chunk.append(_problem(contours[i], forced[k], spec, palate, nt, nd, tip))
+                continue
             if init is not None:
                 inits[i] = init
             chunk.append(_problem(contours[i], inits[i], spec, palate, nt, nd, tip,
@@ -709,26 +771,44 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
             if serial:
                 jax.block_until_ready(part)
             parts.append(part)
-        return idx, parts
+        return idx, parts, forced
 
-    def collect(idx, parts):
+    def collect(idx, parts, forced):
         out = [np.concatenate([np.asarray(p[k]) for p in parts]) for k in range(len(parts[0]))]
         for lane, i in enumerate(idx):
             one = tuple(x[lane] for x in out)
-            results[i] = _finish(contours[i], inits[i], spec, free, one, 0.0)
-        if bar is not None:
-            bar.update(len(idx))
+            if forced is None:
+                results[i] = _finish(contours[i], inits[i], spec, free, one, 0.0)
+                if bar is not None:
+                    bar.update(1)
+            else:
+                again = _finish(contours[i], forced[lane], spec, free, one, 0.0)
+                results[i] = _better(results[i], again)
 
-    t0 = time.perf_counter()
-    # Pipelined: the next chunk's initial poses and problems are built, and the previous
-    # chunk's results finished, while a chunk is being solved.
-    pending = None
-    for start in range(0, n, size):
-        nxt = dispatch(start)
+    def run_all(jobs):
+        # Pipelined: the next chunk's initial poses and problems are built, and the previous
+        # chunk's results finished, while a chunk is being solved.
+        pending = None
+        for job in jobs:
+            nxt = dispatch(*job)
+            if pending is not None:
+                collect(*pending)
+            pending = nxt
         if pending is not None:
             collect(*pending)
-        pending = nxt
-    collect(*pending)
+
+    t0 = time.perf_counter()
+    run_all((list(range(s, min(s + size, n))), None) for s in range(0, n, size))
+    # Fits from the automatic pose that ended well above the noise: solved again from the
+    # other candidate pose, keeping the better.
+    again = []
+    if init is None:
+        for i in range(n):
+            other = _other_pose(results[i], alts[i], inits[i])
+            if other is not None and _needs_restart(results[i]):
+                again.append((i, other))
+    run_all(([i for i, _ in again[s:s + size]], [p for _, p in again[s:s + size]])
+            for s in range(0, len(again), size))
     seconds = (time.perf_counter() - t0) / n
     for r in results:
         r.seconds = seconds

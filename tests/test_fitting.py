@@ -342,3 +342,44 @@ def test_thick_tongues_fit_to_the_noise_from_their_own_geometry():
                          initial_candidates_batch(denses[:3]), strict=True):
         for a, b in zip(one, both, strict=True):
             np.testing.assert_array_equal(host_vector(a), host_vector(b))
+
+
+def test_noise_estimate_reads_the_measurement_noise():
+    """``noise_mm`` (successive differences of the signed target residuals) recovers the
+    noise added to a model contour, and a fit to the right minimum is at the noise level."""
+    truth = jtongue.ShapeParams.default().replace(a2=0.9, l2=23.0)
+    clean = data_synthetic.model_contour(truth)[::4]
+    rng = np.random.default_rng(2)
+    for sigma in (0.2, 0.5):
+        r = fitting.fit_contour(clean + rng.normal(0.0, sigma, clean.shape))
+        assert abs(r.noise_mm - sigma) < 0.2 * sigma, (sigma, r.noise_mm)
+        assert r.rms_mm < 1.2 * r.noise_mm and r.starts == 1
+    r = fitting.fit_contour(clean)
+    assert r.noise_mm < 1e-3 and r.starts == 1
+
+
+def test_a_fit_far_above_the_noise_is_solved_again_from_the_other_pose():
+    """Frame 41 of the vowel sequence: from the refined pose (the lower starting loss) the fit
+    ends in a wrong minimum 2 mm off; from the grid-search pose it reaches the noise.  The
+    automatic fit sees its RMS far above its own noise estimate, solves again from the other
+    pose and returns the better fit, single and in a batch alike.  (If the presets change, the
+    frame may no longer fall into the wrong minimum: the first assertion then says so.)"""
+    from fitting._contour import prepare_contour
+    from fitting._init import initial_candidates
+
+    contours, _ = data_synthetic.vowel_sequence(64)
+    c = contours[41]
+    geometric, refined = initial_candidates(prepare_contour(c).dense)
+    first = fitting.fit_contour(c, init=refined)
+    other = fitting.fit_contour(c, init=geometric)
+    assert first.rms_mm > 3 * first.noise_mm, "frame 41 no longer ends in a wrong minimum"
+    r = fitting.fit_contour(c)
+    assert r.starts == 2 and r.converged
+    assert r.rms_mm == pytest.approx(min(first.rms_mm, other.rms_mm), rel=1e-9)
+    assert r.rms_mm < 1.5 * r.noise_mm
+    batch = fitting.fit_contours(contours[30:46])
+    assert batch[11].starts == 2
+    assert batch[11].rms_mm == pytest.approx(r.rms_mm, rel=1e-6)
+    for b in batch:  # every fit of the slice ends at most 1.9x its noise (once 2.03 mm / 0.39)
+        assert b.converged and b.rms_mm < 1.9 * b.noise_mm, (b.rms_mm, b.noise_mm)
+    assert sum(b.starts == 1 for b in batch) >= 12  # restarts are the exception
