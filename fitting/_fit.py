@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from jtongue.field import field_analytic, field_and_gradient_from_skeleton
+from jtongue.field import field_and_gradient_from_skeleton
 from jtongue.palate import Palate
 from jtongue.params import FIELDS, POSITIVE_FIELDS, ShapeParams
 from jtongue.skeleton import skeleton
@@ -308,10 +308,11 @@ def _pieces(u, spec: _Spec, prob: _Problem):
     params = ShapeParams.from_vector(vec)
     P = skeleton(params)
     topo = spec.topology
-    outline, ray_res = outline_points(P, params.rho, params.V0, topo)
     # target -> model: the effective distance rho/f - rho/V0, zero exactly on the surface and
-    # equal to the Euclidean distance next to a flat part of the skeleton or a cap
-    f_t = field_analytic(P, params.rho, _lift(prob.target), topo)
+    # equal to the Euclidean distance next to a flat part of the skeleton or a cap (the field
+    # at the targets comes from the same kernel as the outline rays' last step)
+    outline, ray_res, f_t = outline_points(P, params.rho, params.V0, topo,
+                                           extra=_lift(prob.target))
     d_t = params.rho / f_t - params.rho / params.V0
     # model -> target, within the target's extent
     d_m, foot = polyline_signed_distance(outline, prob.dense, prob.dense_mask)
@@ -363,7 +364,10 @@ def _start(spec: _Spec, prob: _Problem) -> _Problem:
         r = _residuals(u0, (spec, p))
         return jnp.where(jnp.all(jnp.isfinite(r)), jnp.sum(r * r), jnp.inf)
 
-    use_alt = loss(prob.base_alt, prob.z0_alt) < loss(prob.base, prob.z0)
+    # one vmapped evaluation for both poses: half the program of two separate ones
+    losses = jax.vmap(loss)(jnp.stack([prob.base, prob.base_alt]),
+                            jnp.stack([prob.z0, prob.z0_alt]))
+    use_alt = losses[1] < losses[0]
     return eqx.tree_at(lambda q: (q.base, q.z0), prob,
                        (jnp.where(use_alt, prob.base_alt, prob.base),
                         jnp.where(use_alt, prob.z0_alt, prob.z0)))
@@ -383,9 +387,14 @@ def _solve(spec: _Spec, prob: _Problem, solver_name: str, max_steps: int):
     u = sol.value
     ok = jnp.all(jnp.isfinite(u))
     u = jnp.where(ok, u, 0.0)
-    params, outline, d_t, d_m, inside, ray_res = _pieces(u, spec, prob)
-    # Jacobian of the (unweighted) target distances w.r.t. the free fields in their own units.
-    J_u = jax.jacfwd(lambda v: _pieces(v, spec, prob)[2])(u)
+    # Jacobian of the (unweighted) target distances w.r.t. the free fields in their own units,
+    # and everything else at the solution from the same evaluation (one copy in the program).
+    def target_distances(v):
+        pieces = _pieces(v, spec, prob)
+        return pieces[2], pieces
+
+    J_u, (params, outline, d_t, d_m, inside, ray_res) = jax.jacfwd(
+        target_distances, has_aux=True)(u)
     vec = _vector(spec, prob, u)
     vals = vec[jnp.asarray(spec.free_idx)]
     dtheta_du = jnp.asarray(spec.scale) * jnp.where(jnp.asarray(spec.is_log), vals, 1.0)

@@ -74,12 +74,15 @@ def dorsal_rays(P: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
     return jnp.concatenate(origins), jnp.concatenate(dirs)
 
 
-def outline_points(P: jnp.ndarray, rho, V0, topo: Topology = DEFAULT_TOPOLOGY
-                   ) -> tuple[jnp.ndarray, jnp.ndarray]:
+def outline_points(P: jnp.ndarray, rho, V0, topo: Topology = DEFAULT_TOPOLOGY,
+                   extra: jnp.ndarray | None = None):
     """Surface points of the dorsal outline (N_RAYS, 2) and the final |g| residual per ray.
 
     ``topo`` is the field's topology (static); for a mirror-symmetric skeleton
     :data:`~jtongue.topology.MIDSAGITTAL_TOPOLOGY` gives the same outline at half the cost.
+    ``extra`` (M, 3): points where the field is wanted too; its values (M,) are then returned
+    third, from the same differentiable field evaluation as the rays' last step (one kernel
+    for both, in the fit's Jacobians).
     """
     o, d = dorsal_rays(P)
     t = rho / V0
@@ -100,9 +103,18 @@ def outline_points(P: jnp.ndarray, rho, V0, topo: Topology = DEFAULT_TOPOLOGY
     s, _ = jax.lax.scan(step, jnp.full(o.shape[0], 1.0) * tc, None, length=_NEWTON_STEPS)
     g_c, gs = g_and_slope(s)
     # implicit-function derivative (closed-form field derivatives); value unchanged
-    g = rho / field_analytic(P, rho, _lift(o + s[:, None] * d), topo) - t
+    ray_pts = _lift(o + s[:, None] * d)
+    if extra is None:
+        f_rays = field_analytic(P, rho, ray_pts, topo)
+    else:
+        f_all = field_analytic(P, rho, jnp.concatenate([ray_pts, extra]), topo)
+        f_rays, f_extra = f_all[: o.shape[0]], f_all[o.shape[0]:]
+    g = rho / f_rays - t
     s_star = s - g / gs
-    return o + s_star[:, None] * d, jnp.abs(g_c)
+    out = o + s_star[:, None] * d
+    if extra is None:
+        return out, jnp.abs(g_c)
+    return out, jnp.abs(g_c), f_extra
 
 
 def _lift(pts2):
