@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from jtongue.field import field_and_gradient_from_skeleton
+from jtongue.field import field_and_gradient_from_skeleton, field_from_skeleton_compact
 from jtongue.palate import Palate
 from jtongue.params import FIELDS, POSITIVE_FIELDS, ShapeParams
 from jtongue.skeleton import skeleton
@@ -387,14 +387,17 @@ def _solve(spec: _Spec, prob: _Problem, solver_name: str, max_steps: int):
     u = sol.value
     ok = jnp.all(jnp.isfinite(u))
     u = jnp.where(ok, u, 0.0)
-    # Jacobian of the (unweighted) target distances w.r.t. the free fields in their own units,
-    # and everything else at the solution from the same evaluation (one copy in the program).
-    def target_distances(v):
-        pieces = _pieces(v, spec, prob)
-        return pieces[2], pieces
+    params, outline, d_t, d_m, inside, ray_res = _pieces(u, spec, prob)
 
-    J_u, (params, outline, d_t, d_m, inside, ray_res) = jax.jacfwd(
-        target_distances, has_aux=True)(u)
+    # Jacobian of the (unweighted) target distances w.r.t. the free fields in their own units.
+    # Evaluated once per fit, so by autodiff of the array-wise field: a far smaller program
+    # than another copy of the fused closed-form kernel, which a cold process would load.
+    def target_distances(v):
+        q = ShapeParams.from_vector(_vector(spec, prob, v))
+        f = field_from_skeleton_compact(skeleton(q), q.rho, _lift(prob.target), spec.topology)
+        return q.rho / f - q.rho / q.V0
+
+    J_u = jax.jacfwd(target_distances)(u)
     vec = _vector(spec, prob, u)
     vals = vec[jnp.asarray(spec.free_idx)]
     dtheta_du = jnp.asarray(spec.scale) * jnp.where(jnp.asarray(spec.is_log), vals, 1.0)
