@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import warnings
 from pathlib import Path
@@ -64,7 +65,8 @@ def cmd_fit(args: argparse.Namespace) -> int:
         for k, r in results.items():
             label = "" if k is None else f"frame {k}: "
             state = "converged" if r.converged else f"NOT converged ({r.message})"
-            print(f"{label}two-sided RMS {r.rms_mm:.3f} mm, max {r.max_mm:.3f} mm, "
+            noise = f", noise ~{r.noise_mm:.3f} mm" if math.isfinite(r.noise_mm) else ""
+            print(f"{label}two-sided RMS {r.rms_mm:.3f} mm, max {r.max_mm:.3f} mm{noise}, "
                   f"{r.steps} steps, {state}")
     return 0 if all(r.converged for r in results.values()) else 1
 
