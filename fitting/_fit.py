@@ -292,28 +292,33 @@ def _surface_distance(P, rho, V0, pts2, steps: int = _PROJECTION_STEPS,
         f = jnp.maximum(f, 1e-300)
         return rho / f - rho / V0, (-rho / (f * f))[:, None] * g[:, :2]
 
-    def step(x, _):
+    def step(carry, _):
+        x, _, _ = carry
         h, gh = h_and_grad(x)
         dx = (h / jnp.maximum(jnp.sum(gh * gh, -1), 1e-300))[:, None] * gh
         length = jnp.sqrt(jnp.sum(dx * dx, -1))
         dx = dx * jnp.minimum(1.0, 2.0 * jnp.abs(h) / jnp.maximum(length, 1e-300))[:, None]
-        return x - dx, None
+        return (x - dx, x, h), None
 
-    x, _ = jax.lax.scan(step, pts2, None, length=steps)
-    return jnp.linalg.norm(x - pts2, axis=-1), jnp.abs(h_and_grad(x)[0])
+    # ``steps`` updates, then h at the last iterate from one more pass of the loop body (one
+    # copy of the field kernel in the program)
+    h0 = jnp.zeros(pts2.shape[0], pts2.dtype)
+    (_, x, h), _ = jax.lax.scan(step, (pts2, pts2, h0), None, length=steps + 1)
+    return jnp.linalg.norm(x - pts2, axis=-1), jnp.abs(h)
 
 
 def _pieces(u, spec: _Spec, prob: _Problem):
     vec = _vector(spec, prob, u)
     params = ShapeParams.from_vector(vec)
-    P = skeleton(params)
+    # The skeleton and thickness as computed arrays: without the barrier XLA recomputes the
+    # skeleton's trigonometry inside every fused consumer (a program several times larger).
+    P, rho, V0 = jax.lax.optimization_barrier((skeleton(params), params.rho, params.V0))
     topo = spec.topology
     # target -> model: the effective distance rho/f - rho/V0, zero exactly on the surface and
     # equal to the Euclidean distance next to a flat part of the skeleton or a cap (the field
     # at the targets comes from the same kernel as the outline rays' last step)
-    outline, ray_res, f_t = outline_points(P, params.rho, params.V0, topo,
-                                           extra=_lift(prob.target))
-    d_t = params.rho / f_t - params.rho / params.V0
+    outline, ray_res, f_t = outline_points(P, rho, V0, topo, extra=_lift(prob.target))
+    d_t = rho / f_t - rho / V0
     # model -> target, within the target's extent
     d_m, foot = polyline_signed_distance(outline, prob.dense, prob.dense_mask)
     root, root_t, tip, tip_t = prob.ends
@@ -329,9 +334,11 @@ def _pieces(u, spec: _Spec, prob: _Problem):
     return params, outline, d_t, d_m, inside, ray_res
 
 
-def _residuals(u, args):
+def _residuals_and_pieces(u, args):
+    """The fit's residual vector and, as the solver's aux, the pieces the result reports
+    (outline, target and model distances, extent mask, ray residuals)."""
     spec, prob = args
-    params, outline, d_t, d_m, inside, _ = _pieces(u, spec, prob)
+    params, outline, d_t, d_m, inside, ray_res = _pieces(u, spec, prob)
     wt = prob.target_w / jnp.sum(prob.target_w)
     r_t = d_t * jnp.sqrt(wt)
     wm = inside / jnp.maximum(jnp.sum(inside), 1.0)
@@ -342,7 +349,11 @@ def _residuals(u, args):
     ex = _palate_excess(prob.palate, outline)
     pen = PALATE_SOFTNESS_MM * jax.nn.softplus(ex / PALATE_SOFTNESS_MM)
     r_pal = jnp.where(prob.use_palate, PALATE_WEIGHT * pen / math.sqrt(N_RAYS), 0.0)
-    return jnp.concatenate([r_t, r_m, r_prior, r_pal])
+    return jnp.concatenate([r_t, r_m, r_prior, r_pal]), (outline, d_t, d_m, inside, ray_res)
+
+
+def _residuals(u, args):
+    return _residuals_and_pieces(u, args)[0]
 
 
 def _make_solver(name: str):
@@ -379,25 +390,39 @@ def _solve(spec: _Spec, prob: _Problem, solver_name: str, max_steps: int):
     u0 = jnp.zeros(len(spec.free_idx))
     args = (spec, prob)
     if solver_name == "bfgs":
-        sol = optx.minimise(lambda u, a: 0.5 * jnp.sum(_residuals(u, a) ** 2), solver, u0,
-                            args=args, max_steps=max_steps, throw=False)
+        def loss(u, a):
+            r, pieces = _residuals_and_pieces(u, a)
+            return 0.5 * jnp.sum(r ** 2), pieces
+
+        sol = optx.minimise(loss, solver, u0, args=args, max_steps=max_steps, throw=False,
+                            has_aux=True)
     else:
-        sol = optx.least_squares(_residuals, solver, u0, args=args, max_steps=max_steps,
-                                 throw=False)
+        sol = optx.least_squares(_residuals_and_pieces, solver, u0, args=args,
+                                 max_steps=max_steps, throw=False, has_aux=True)
     u = sol.value
     ok = jnp.all(jnp.isfinite(u))
     u = jnp.where(ok, u, 0.0)
-    params, outline, d_t, d_m, inside, ray_res = _pieces(u, spec, prob)
+    # The pieces at the solution are the solver state's aux: evaluated with the accepted step
+    # (``sol.aux`` lags one step behind), so the program holds no further copy of them.
+    outline, d_t, d_m, inside, ray_res = (jnp.where(ok, x, 0.0) for x in sol.state.aux)
+    params = ShapeParams.from_vector(_vector(spec, prob, u))
 
     # Jacobian of the (unweighted) target distances w.r.t. the free fields in their own units.
-    # Evaluated once per fit, so by autodiff of the array-wise field: a far smaller program
-    # than another copy of the fused closed-form kernel, which a cold process would load.
+    # BFGS keeps no residual Jacobian: there by autodiff of the array-wise field (a far
+    # smaller program than another copy of the fused closed-form kernel).
     def target_distances(v):
         q = ShapeParams.from_vector(_vector(spec, prob, v))
         f = field_from_skeleton_compact(skeleton(q), q.rho, _lift(prob.target), spec.topology)
         return q.rho / f - q.rho / q.V0
 
-    J_u = jax.jacfwd(target_distances)(u)
+    if solver_name == "bfgs":
+        J_u = jax.jacfwd(target_distances)(u)
+    else:
+        # the solver's own linearisation at the solution, materialised: the Jacobian of the
+        # weighted target residuals d_t sqrt(w), from which the weights divide out
+        J_r = sol.state.f_info.jac.as_matrix()[: prob.target.shape[0]]
+        sw = jnp.sqrt(prob.target_w / jnp.sum(prob.target_w))
+        J_u = J_r / jnp.where(sw > 0.0, sw, 1.0)[:, None]
     vec = _vector(spec, prob, u)
     vals = vec[jnp.asarray(spec.free_idx)]
     dtheta_du = jnp.asarray(spec.scale) * jnp.where(jnp.asarray(spec.is_log), vals, 1.0)

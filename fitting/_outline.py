@@ -84,7 +84,7 @@ def outline_points(P: jnp.ndarray, rho, V0, topo: Topology = DEFAULT_TOPOLOGY,
     third, from the same differentiable field evaluation as the rays' last step (one kernel
     for both, in the fit's Jacobians).
     """
-    o, d = dorsal_rays(P)
+    o, d = jax.lax.optimization_barrier(dorsal_rays(P))  # computed once, not per consumer
     t = rho / V0
 
     # The Newton iterations run on gradient-stopped inputs, so differentiating the fit does not
@@ -96,12 +96,15 @@ def outline_points(P: jnp.ndarray, rho, V0, topo: Topology = DEFAULT_TOPOLOGY,
         gs = -rhoc * jnp.sum(grad[:, :2] * dc, -1) / (f * f)
         return rhoc / f - tc, jnp.where(jnp.abs(gs) > 1e-3, gs, 1e-3)
 
-    def step(s, _):
-        g, gs = g_and_slope(s)
-        return jnp.clip(s - g / gs, 0.05 * tc, 6.0 * tc), None
+    def step(carry, _):
+        s_next, _, _, _ = carry
+        g, gs = g_and_slope(s_next)
+        return (jnp.clip(s_next - g / gs, 0.05 * tc, 6.0 * tc), s_next, g, gs), None
 
-    s, _ = jax.lax.scan(step, jnp.full(o.shape[0], 1.0) * tc, None, length=_NEWTON_STEPS)
-    g_c, gs = g_and_slope(s)
+    # _NEWTON_STEPS updates, then g and its slope at the last iterate: one more pass of the
+    # same loop body (its update is not used), so the program holds one copy of the kernel
+    s0 = jnp.full(o.shape[0], 1.0) * tc
+    (_, s, g_c, gs), _ = jax.lax.scan(step, (s0, s0, s0, s0), None, length=_NEWTON_STEPS + 1)
     # implicit-function derivative (closed-form field derivatives); value unchanged
     ray_pts = _lift(o + s[:, None] * d)
     if extra is None:
