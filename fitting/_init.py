@@ -217,12 +217,12 @@ def _chain_params(chain: np.ndarray, t: float, base: ShapeParams) -> ShapeParams
     def wrap(x):
         return (x + math.pi) % (2 * math.pi) - math.pi
 
-    return base.replace(
+    return ShapeParams.from_dict(dict(  # not base.replace: equinox's bound methods are slow
         x0=float(v0[0]), y0=float(v0[1]), z0=0.0, V0=float(base.rho) / t,
         l1=float(np.linalg.norm(v1 - v0)), l2=float(np.linalg.norm(v2 - v1)),
         l3=float(np.linalg.norm(v3 - v2)),
         a1=t1, a2=wrap(t1 - t2), a3=wrap(t2 - t3),
-    )
+    ), base=base)
 
 
 def initial_candidates(dense: np.ndarray, *, base: ShapeParams | None = None,

@@ -152,15 +152,20 @@ class ShapeParams(eqx.Module):
             raise ValueError(
                 f"unknown ShapeParams field(s) {unknown}; valid fields are {list(FIELDS)}"
             )
-        merged: dict[str, Any] = {}
-        for name in FIELDS:
-            if name in values:
-                merged[name] = values[name]
-            else:
-                merged[name] = getattr(base, name) if base is not None else _DEFAULT[name]
-        params = cls(**{k: _leaf(v) for k, v in merged.items()})
+        # the base's fields as pytree leaves (FIELDS order): equinox's attribute access and
+        # bound methods cost microseconds each, and fits build thousands of parameter sets
+        fallback = (dict(zip(FIELDS, jax.tree_util.tree_leaves(base), strict=True))
+                    if base is not None else _DEFAULT)
+        merged = {name: values[name] if name in values else fallback[name] for name in FIELDS}
+        if cls is ShapeParams:
+            # Unflattening the pytree builds the same frozen module as equinox's __init__ (the
+            # class has no converters or checks) in a tenth of the time: fits build thousands
+            # of parameter sets on the host.
+            params = jax.tree_util.tree_unflatten(_treedef(), [_leaf(merged[k]) for k in FIELDS])
+        else:
+            params = cls(**{k: _leaf(v) for k, v in merged.items()})
         if validate:
-            params.validate()
+            type(params).validate(params)
         return params
 
     def replace(self, **changes: Any) -> ShapeParams:
@@ -184,7 +189,8 @@ class ShapeParams(eqx.Module):
     def validate(self) -> ShapeParams:
         """Raise ``ValueError`` naming the first invalid field; return ``self`` otherwise."""
         try:  # all fields at once (the common case: every field valid)
-            values = np.array([np.asarray(getattr(self, k), dtype=float) for k in FIELDS])
+            values = np.array([np.asarray(v, dtype=float)
+                               for v in jax.tree_util.tree_leaves(self)])
             if np.all(np.isfinite(values)) and np.all(values[_POSITIVE_INDEX] > 0):
                 return self
         except ValueError:  # fields of different shapes: check them one by one
@@ -235,6 +241,16 @@ class ShapeParams(eqx.Module):
 
 
 _POSITIVE_INDEX = np.array([FIELDS.index(k) for k in POSITIVE_FIELDS])
+
+
+_TREEDEF = None
+
+
+def _treedef():
+    global _TREEDEF
+    if _TREEDEF is None:
+        _TREEDEF = jax.tree_util.tree_structure(ShapeParams(**{k: 0.0 for k in FIELDS}))
+    return _TREEDEF
 
 
 def _leaf(value: Any):

@@ -84,3 +84,25 @@ def test_host_params_are_immutable_and_jax_values_stay_jax():
     assert float(q.x0) == -10.0 and float(jtongue.ShapeParams.default().x0) == float(p.x0)
     r = jtongue.ShapeParams.from_dict({"x0": jnp.asarray(-9.0)})
     assert isinstance(r.x0, jax.Array) and float(r.x0) == -9.0
+
+
+def test_from_dict_builds_the_same_frozen_module_as_the_constructor():
+    import dataclasses
+
+    import equinox as eqx
+
+    values = {k: float(i + 1) for i, k in enumerate(FIELDS)}
+    built = jtongue.ShapeParams.from_dict(values)
+    direct = jtongue.ShapeParams(**values)
+    assert type(built) is jtongue.ShapeParams
+    assert eqx.tree_equal(built, jax.tree_util.tree_map(np.asarray, direct))
+    assert jax.tree_util.tree_structure(built) == jax.tree_util.tree_structure(direct)
+    assert built.to_dict() == values
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        built.x0 = 0.0
+    # it passes through jit like any other instance
+    assert float(jax.jit(lambda p: p.l1 + p.V0)(built)) == values["l1"] + values["V0"]
+    # replace keeps the other fields and validates the new ones
+    assert built.replace(l2=7.0).to_dict() == {**values, "l2": 7.0}
+    with pytest.raises(ValueError, match="l2"):
+        built.replace(l2=0.0)
