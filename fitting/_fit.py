@@ -517,6 +517,12 @@ def _tip_visible(contour: Contour, tip: str) -> bool:
     return tip_is_visible(contour) if tip == "auto" else tip == "visible"
 
 
+def _check_max_steps(max_steps) -> None:
+    # at least one step: the results are read from the solver state after its first step
+    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
+        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
+
+
 def _check_free(free) -> tuple[str, ...]:
     if free is None:
         return DEFAULT_FREE
@@ -691,6 +697,7 @@ def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
     """
     if solver not in SOLVERS:
         raise ValueError(f"unknown solver {solver!r}; use one of {', '.join(SOLVERS)}")
+    _check_max_steps(max_steps)
     free = _check_free(free)
     contour = prepare_contour(contour_mm, name=name)
     alt = None
@@ -751,6 +758,7 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
     """
     if solver not in SOLVERS:
         raise ValueError(f"unknown solver {solver!r}; use one of {', '.join(SOLVERS)}")
+    _check_max_steps(max_steps)
     batch = list(batch)
     if not batch:
         raise ValueError("batch: no contours given")

@@ -157,6 +157,11 @@ def test_bad_contours_are_clear_errors():
         fitting.fit_contour(c, solver="newton")
     with pytest.raises(ValueError, match=r"\(N, 2\)"):
         fitting.fit_contour(np.zeros((20, 3)))
+    for steps in (0, 2.5):
+        with pytest.raises(ValueError, match="max_steps must be a positive integer"):
+            fitting.fit_contour(c, max_steps=steps)
+        with pytest.raises(ValueError, match="max_steps must be a positive integer"):
+            fitting.fit_contours([c], max_steps=steps)
 
 
 def test_contour_in_cm_warns_about_units_and_duplicates_are_dropped():
