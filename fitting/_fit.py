@@ -384,57 +384,181 @@ def _start(spec: _Spec, prob: _Problem) -> _Problem:
                         jnp.where(use_alt, prob.z0_alt, prob.z0)))
 
 
-def _solve(spec: _Spec, prob: _Problem, solver_name: str, max_steps: int):
-    solver = _make_solver(solver_name)
-    prob = _start(spec, prob)
-    u0 = jnp.zeros(len(spec.free_idx))
-    args = (spec, prob)
-    if solver_name == "bfgs":
-        def loss(u, a):
-            r, pieces = _residuals_and_pieces(u, a)
-            return 0.5 * jnp.sum(r ** 2), pieces
+def _objective(solver_name: str):
+    """What the solver takes: the residuals (least squares) or half their squared norm (BFGS),
+    with the pieces the result reports as aux."""
+    if solver_name != "bfgs":
+        return _residuals_and_pieces
 
-        sol = optx.minimise(loss, solver, u0, args=args, max_steps=max_steps, throw=False,
-                            has_aux=True)
-    else:
-        sol = optx.least_squares(_residuals_and_pieces, solver, u0, args=args,
-                                 max_steps=max_steps, throw=False, has_aux=True)
-    u = sol.value
+    def loss(u, a):
+        r, pieces = _residuals_and_pieces(u, a)
+        return 0.5 * jnp.sum(r ** 2), pieces
+
+    return loss
+
+
+def _outputs(spec: _Spec, prob: _Problem, u, pieces, J_u, result, steps):
+    """The program's outputs for one fit: from the solution ``u`` and the pieces there (the
+    solver state's aux), and the Jacobian of the target distances w.r.t. ``u`` (None: by
+    autodiff of the array-wise field, a far smaller program than another copy of the fused
+    closed-form kernel)."""
     ok = jnp.all(jnp.isfinite(u))
     u = jnp.where(ok, u, 0.0)
-    # The pieces at the solution are the solver state's aux: evaluated with the accepted step
-    # (``sol.aux`` lags one step behind), so the program holds no further copy of them.
-    outline, d_t, d_m, inside, ray_res = (jnp.where(ok, x, 0.0) for x in sol.state.aux)
+    outline, d_t, d_m, inside, ray_res = (jnp.where(ok, x, 0.0) for x in pieces)
     params = ShapeParams.from_vector(_vector(spec, prob, u))
+    if J_u is None:
+        def target_distances(v):
+            q = ShapeParams.from_vector(_vector(spec, prob, v))
+            f = field_from_skeleton_compact(skeleton(q), q.rho, _lift(prob.target),
+                                            spec.topology)
+            return q.rho / f - q.rho / q.V0
 
-    # Jacobian of the (unweighted) target distances w.r.t. the free fields in their own units.
-    # BFGS keeps no residual Jacobian: there by autodiff of the array-wise field (a far
-    # smaller program than another copy of the fused closed-form kernel).
-    def target_distances(v):
-        q = ShapeParams.from_vector(_vector(spec, prob, v))
-        f = field_from_skeleton_compact(skeleton(q), q.rho, _lift(prob.target), spec.topology)
-        return q.rho / f - q.rho / q.V0
-
-    if solver_name == "bfgs":
         J_u = jax.jacfwd(target_distances)(u)
-    else:
-        # the solver's own linearisation at the solution, materialised: the Jacobian of the
-        # weighted target residuals d_t sqrt(w), from which the weights divide out
-        J_r = sol.state.f_info.jac.as_matrix()[: prob.target.shape[0]]
-        sw = jnp.sqrt(prob.target_w / jnp.sum(prob.target_w))
-        J_u = J_r / jnp.where(sw > 0.0, sw, 1.0)[:, None]
+    # the Jacobian in the free fields' own units
     vec = _vector(spec, prob, u)
     vals = vec[jnp.asarray(spec.free_idx)]
     dtheta_du = jnp.asarray(spec.scale) * jnp.where(jnp.asarray(spec.is_log), vals, 1.0)
     J = J_u / dtheta_du[None, :] * (prob.target_w > 0)[:, None]
-    steps = sol.stats["num_steps"]
     d_proj, proj_res = _surface_distance(
         *jax.lax.stop_gradient((skeleton(params), params.rho, params.V0)), prob.target,
         topo=spec.topology)
     d_t = jnp.where(d_t < 0.0, -d_proj, d_proj)  # signed like the effective distance: + outside
     proj_res = jnp.where(prob.target_w > 0, proj_res, 0.0)
-    return (vec, u, outline, d_t, d_m, inside, ray_res, proj_res, J, sol.result._value, steps,
-            ok, prob.base)
+    return (vec, u, outline, d_t, d_m, inside, ray_res, proj_res, J, result, steps, ok,
+            prob.base)
+
+
+def _solve(spec: _Spec, prob: _Problem, solver_name: str, max_steps: int):
+    solver = _make_solver(solver_name)
+    prob = _start(spec, prob)
+    u0 = jnp.zeros(len(spec.free_idx))
+    args = (spec, prob)
+    fn = _objective(solver_name)
+    if solver_name == "bfgs":
+        sol = optx.minimise(fn, solver, u0, args=args, max_steps=max_steps, throw=False,
+                            has_aux=True)
+        J_u = None  # BFGS keeps no residual Jacobian
+    else:
+        sol = optx.least_squares(fn, solver, u0, args=args, max_steps=max_steps, throw=False,
+                                 has_aux=True)
+        # the solver's own linearisation at the solution, materialised: the Jacobian of the
+        # weighted target residuals d_t sqrt(w), from which the weights divide out
+        J_r = sol.state.f_info.jac.as_matrix()[: prob.target.shape[0]]
+        sw = jnp.sqrt(prob.target_w / jnp.sum(prob.target_w))
+        J_u = J_r / jnp.where(sw > 0.0, sw, 1.0)[:, None]
+    # The pieces at the solution are the solver state's aux: evaluated with the accepted step
+    # (``sol.aux`` lags one step behind), so the program holds no further copy of them.
+    return _outputs(spec, prob, sol.value, sol.state.aux, J_u, sol.result._value,
+                    sol.stats["num_steps"])
+
+
+#: Fits that :func:`fit_contours` solves side by side (the vmapped lanes of one program), and
+#: the padded lengths of its queues (one compiled program each).
+QUEUE_LANES = BATCH_CHUNK
+QUEUE_SIZES = (16, 32, 64)
+
+
+def _solve_queue(spec: _Spec, job: tuple[_Problem, Any], solver_name: str, max_steps: int):
+    """Solve a queue of fits on :data:`QUEUE_LANES` vmapped lanes.
+
+    ``job``: the problems stacked to a padded length Q, and how many of them are real (the
+    padding is never solved).
+
+    The solver is stepped through its documented interface (``init``, ``step``,
+    ``terminate``), one step of every busy lane at a time, with the same stopping rule as
+    ``optimistix.least_squares``; a lane whose fit has ended takes the next fit of the queue,
+    so the lanes stay busy until the queue runs dry instead of waiting for the slowest fit of
+    a chunk.
+    """
+    L = QUEUE_LANES
+    probs, n_real = job
+    Q = probs.target.shape[0]
+    solver = _make_solver(solver_name)
+    fn = _objective(solver_name)
+    opts: dict = {}
+    tags: frozenset = frozenset()
+    ok_code = optx.RESULTS.successful._value
+    cap_code = optx.RESULTS.nonlinear_max_steps_reached._value
+    probs = jax.vmap(lambda p: _start(spec, p))(probs)
+    u0 = jnp.zeros(len(spec.free_idx))
+
+    def init(prob):
+        args = (spec, prob)
+        f_struct, aux_struct = jax.eval_shape(fn, u0, args)
+        return solver.init(fn, u0, args, opts, f_struct, aux_struct, tags)
+
+    lane_probs = jax.tree_util.tree_map(lambda x: x[:L], probs)
+    dyn, static = eqx.partition(eqx.filter_vmap(init)(lane_probs), eqx.is_array)
+
+    def step(y, dyn, prob):
+        args = (spec, prob)
+        y, state, _ = solver.step(fn, y, args, opts, eqx.combine(dyn, static), tags)
+        term, res = solver.terminate(fn, y, args, opts, state, tags)
+        res = optx.RESULTS.where(jnp.all(jnp.isfinite(y)), res, optx.RESULTS.nonfinite)
+        return y, eqx.filter(state, eqx.is_array), term, res._value
+
+    def lanes_where(mask, new, old):
+        return jax.tree_util.tree_map(
+            lambda a, b: jnp.where(mask.reshape(mask.shape + (1,) * (a.ndim - 1)), a, b),
+            new, old)
+
+    aux_struct = eqx.combine(dyn, static).aux
+    carry = dict(
+        idx=jnp.arange(L), y=jnp.zeros((L, u0.shape[0])), dyn=dyn, prob=lane_probs,
+        steps=jnp.zeros(L, jnp.int32), res=jnp.full(L, ok_code), done=jnp.zeros(L, bool),
+        active=jnp.arange(L) < n_real, nxt=jnp.asarray(L),
+        y_out=jnp.zeros((Q, u0.shape[0])),
+        aux_out=jax.tree_util.tree_map(lambda a: jnp.zeros((Q,) + a.shape[1:], a.dtype),
+                                       aux_struct),
+        steps_out=jnp.zeros(Q, jnp.int32), res_out=jnp.full(Q, ok_code),
+    )
+
+    def body(c):
+        # one solver step on every busy lane
+        y, new_dyn, term, res = eqx.filter_vmap(step)(c["y"], c["dyn"], c["prob"])
+        run = c["active"] & ~c["done"]
+        steps = c["steps"] + run
+        stop = term | (res != ok_code)
+        capped = ~stop & (steps >= max_steps)
+        res = jnp.where(run, jnp.where(capped, cap_code, res), c["res"])
+        done = c["done"] | (run & (stop | capped))
+        y = lanes_where(run, y, c["y"])
+        dyn = lanes_where(run, new_dyn, c["dyn"])
+        c = {**c, "y": y, "dyn": dyn, "steps": steps, "res": res, "done": done}
+        # only on steps where some fit has ended: skipped otherwise (a batch of similar fits
+        # ends on few steps)
+        return jax.lax.cond(jnp.any(c["active"] & done), refill, lambda c: c, c)
+
+    def refill(c):
+        # ended fits go to the outputs (an index past the end is dropped) ...
+        fin = c["active"] & c["done"]
+        tgt = jnp.where(fin, c["idx"], Q)
+        aux = eqx.combine(c["dyn"], static).aux
+        out = dict(
+            y_out=c["y_out"].at[tgt].set(c["y"], mode="drop"),
+            aux_out=jax.tree_util.tree_map(lambda o, a: o.at[tgt].set(a, mode="drop"),
+                                           c["aux_out"], aux),
+            steps_out=c["steps_out"].at[tgt].set(c["steps"], mode="drop"),
+            res_out=c["res_out"].at[tgt].set(c["res"], mode="drop"),
+        )
+        # ... and their lanes take the next fits of the queue
+        new = c["nxt"] + jnp.cumsum(fin) - 1
+        take = fin & (new < n_real)
+        prob = lanes_where(take, jax.tree_util.tree_map(lambda x: x[jnp.minimum(new, Q - 1)],
+                                                        probs), c["prob"])
+        fresh = eqx.filter(eqx.filter_vmap(init)(prob), eqx.is_array)
+        return dict(
+            idx=jnp.where(take, new, c["idx"]), y=jnp.where(take[:, None], 0.0, c["y"]),
+            dyn=lanes_where(take, fresh, c["dyn"]), prob=prob,
+            steps=jnp.where(take, 0, c["steps"]), res=jnp.where(take, ok_code, c["res"]),
+            done=c["done"] & ~take, active=c["active"] & ~(fin & ~take),
+            nxt=c["nxt"] + jnp.sum(take), **out,
+        )
+
+    c = jax.lax.while_loop(lambda c: jnp.any(c["active"]), body, carry)
+    return jax.vmap(lambda prob, u, pieces, res, steps: _outputs(
+        spec, prob, u, pieces, None, res, steps))(
+        probs, c["y_out"], c["aux_out"], c["res_out"], c["steps_out"])
 
 
 def _candidates(contour: Contour, free: tuple[str, ...]) -> tuple[ShapeParams, ShapeParams]:
@@ -748,11 +872,14 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
 
     Notes
     -----
-    The batch is solved in chunks of up to :data:`BATCH_CHUNK` contours per device (the last
-    one padded), so one compiled program serves every batch length.  When several JAX devices
-    exist, each chunk is split evenly over them and every device solves its share
-    independently (its own solver loop, no cross-device reductions); accelerators run their
-    shares at the same time.  CPU host devices
+    On one device the batch is solved in queues of 32 contours (64 from 128 contours on), each
+    one compiled program of :data:`QUEUE_LANES` vmapped fits whose lanes take the queue's next
+    contour as soon as their fit has ended, so a slow fit holds up no others; the next queue's
+    initial poses are built while one is solved.  The results equal those of separate solves.
+    When several JAX devices exist, the batch is solved in chunks of up to :data:`BATCH_CHUNK`
+    contours per device (the last one padded), each chunk split evenly over the devices and every
+    device solving its share independently (its own solver loop, no cross-device reductions);
+    accelerators run their shares at the same time.  CPU host devices
     (``XLA_FLAGS=--xla_force_host_platform_device_count=N``) run them one after another, as
     concurrent runs of these programs were seen to stall in XLA's CPU runtime (jax 0.10.2).
     """
@@ -777,9 +904,16 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
         from tqdm import tqdm
 
         bar = tqdm(total=n, desc="fitting", unit="contour")
-    # Fixed chunk sizes (powers of two up to BATCH_CHUNK per device): one compiled program
-    # serves every batch length, and the progress bar moves chunk by chunk.
-    size = n_dev * min(BATCH_CHUNK, 1 << math.ceil(math.log2(max(1, -(-n // n_dev)))))
+    # One device: queues of up to QUEUE_SIZES[-1] fits, whose lanes take the next fit as soon
+    # as theirs has ended.  Several: fixed chunk sizes (powers of two up to BATCH_CHUNK per
+    # device), each device solving its share.  Either way a few compiled programs serve every
+    # batch length, and the progress bar moves queue by queue (chunk by chunk).
+    queued = n_dev == 1
+    if queued:
+        # at least two queues, so that the host work of the next one runs while one is solved
+        size = QUEUE_SIZES[-1] if n >= 2 * QUEUE_SIZES[-1] else QUEUE_SIZES[-2]
+    else:
+        size = n_dev * min(BATCH_CHUNK, 1 << math.ceil(math.log2(max(1, -(-n // n_dev)))))
     per = size // n_dev
     # XLA's CPU host devices were seen to stall when running these programs concurrently
     # (jax 0.10), so there each device's share is finished before the next one is started.
@@ -805,6 +939,12 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
                 inits[i] = init
             chunk.append(_problem(contours[i], inits[i], spec, palate, nt, nd, tip,
                                   alt=alts[i]))
+        if queued:
+            q = next(k for k in QUEUE_SIZES if k >= len(chunk))
+            chunk = chunk + [chunk[-1]] * (q - len(chunk))  # padding, never solved
+            stacked = jax.tree_util.tree_map(lambda *xs: np.stack(xs), *chunk)
+            job = (stacked, np.asarray(len(idx)))
+            return idx, [_run("queue", spec, job, solver, max_steps)], forced  # asynchronous
         chunk = chunk + [chunk[-1]] * (size - len(chunk))  # padding lanes repeat a real one
         parts = []
         for d, dev in enumerate(jax.devices()):
@@ -937,7 +1077,7 @@ def _compile_program(kind: str, spec: _Spec, prob: _Problem, solver_name: str, m
     takes the compiled code from the persistent cache.
     """
     leaves, treedef = jax.tree_util.tree_flatten(prob)
-    fn = _solve if kind == "one" else _solve_batch
+    fn = {"one": _solve, "batch": _solve_batch, "queue": _solve_queue}[kind]
 
     def flat(*xs):
         return fn(spec, jax.tree_util.tree_unflatten(treedef, xs), solver_name, max_steps)

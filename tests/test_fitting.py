@@ -388,3 +388,23 @@ def test_a_fit_far_above_the_noise_is_solved_again_from_the_other_pose():
     for b in batch:  # every fit of the slice ends at most 1.9x its noise (once 2.03 mm / 0.39)
         assert b.converged and b.rms_mm < 1.9 * b.noise_mm, (b.rms_mm, b.noise_mm)
     assert sum(b.starts == 1 for b in batch) >= 12  # restarts are the exception
+
+
+def test_a_batch_with_slow_and_fast_fits_gives_each_its_own_result():
+    """The batch's lanes take the next contour as soon as their fit ends: every contour still
+    gets the result of its own solve (frame 14 takes about 90 steps, its neighbours about 10;
+    mixed with shifted copies of the first frame, 20 contours run in one queue)."""
+    contours, _ = data_synthetic.vowel_sequence(64)
+    batch = contours[8:20] + [contours[0] + [dx, 0.0] for dx in np.linspace(-2, 2, 8)]
+    results = fitting.fit_contours(batch)
+    steps = [r.steps for r in results]
+    assert max(steps) > 4 * min(steps)  # slow and fast fits are really there
+    for c, b in zip(batch, results, strict=True):
+        s = fitting.fit_contour(c)
+        assert b.steps == s.steps and b.converged == s.converged and b.starts == s.starts
+        assert b.rms_mm == pytest.approx(s.rms_mm, rel=1e-9, abs=1e-12)
+        np.testing.assert_allclose(b.params.as_vector(), s.params.as_vector(), rtol=1e-9,
+                                   atol=1e-9)
+        for k, v in s.std.items():
+            assert b.std[k] == pytest.approx(v, rel=1e-6)
+        np.testing.assert_allclose(b.model_contour_mm, s.model_contour_mm, atol=1e-9)
