@@ -452,14 +452,16 @@ def _solve(spec: _Spec, prob: _Problem, solver_name: str, max_steps: int):
                     sol.stats["num_steps"])
 
 
-#: Fits that :func:`fit_contours` solves side by side (the vmapped lanes of one program), and
-#: the padded lengths of its queues (one compiled program each).
+#: Fits that :func:`fit_contours` solves side by side (the vmapped lanes of one program; fewer
+#: in a shorter queue), and the padded lengths of its queues (one compiled program each).  A
+#: step of 4 lanes costs about 40 % of a step of 16, so a queue of a few fits (restarts, small
+#: batches) runs on 4.
 QUEUE_LANES = BATCH_CHUNK
-QUEUE_SIZES = (16, 32, 64)
+QUEUE_SIZES = (4, 16, 32, 64)
 
 
 def _solve_queue(spec: _Spec, job: tuple[_Problem, Any], solver_name: str, max_steps: int):
-    """Solve a queue of fits on :data:`QUEUE_LANES` vmapped lanes.
+    """Solve a queue of fits on up to :data:`QUEUE_LANES` vmapped lanes.
 
     ``job``: the problems stacked to a padded length Q, and how many of them are real (the
     padding is never solved).
@@ -470,9 +472,9 @@ def _solve_queue(spec: _Spec, job: tuple[_Problem, Any], solver_name: str, max_s
     so the lanes stay busy until the queue runs dry instead of waiting for the slowest fit of
     a chunk.
     """
-    L = QUEUE_LANES
     probs, n_real = job
     Q = probs.target.shape[0]
+    L = min(QUEUE_LANES, Q)
     solver = _make_solver(solver_name)
     fn = _objective(solver_name)
     opts: dict = {}
