@@ -453,11 +453,11 @@ def _solve(spec: _Spec, prob: _Problem, solver_name: str, max_steps: int):
 
 
 #: Fits that :func:`fit_contours` solves side by side (the vmapped lanes of one program; fewer
-#: in a shorter queue), and the padded lengths of its queues (one compiled program each).  A
-#: step of 4 lanes costs about 40 % of a step of 16, so a queue of a few fits (restarts, small
-#: batches) runs on 4.
+#: in a shorter queue), and the padded lengths of its queues (one compiled program each, so
+#: few of them).  A step of 4 lanes costs about 40 % of a step of 16, so a queue of a few fits
+#: (restarts, small batches) runs on 4.
 QUEUE_LANES = BATCH_CHUNK
-QUEUE_SIZES = (4, 16, 32, 64)
+QUEUE_SIZES = (4, 32, 64)
 
 
 def _solve_queue(spec: _Spec, job: tuple[_Problem, Any], solver_name: str, max_steps: int):
