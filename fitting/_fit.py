@@ -460,11 +460,11 @@ QUEUE_LANES = BATCH_CHUNK
 QUEUE_SIZES = (4, 32, 64)
 
 
-def _solve_queue(spec: _Spec, job: tuple[_Problem, Any], solver_name: str, max_steps: int):
+def _solve_queue(spec: _Spec, job: tuple[_Problem, Any, Any], solver_name: str, _=None):
     """Solve a queue of fits on up to :data:`QUEUE_LANES` vmapped lanes.
 
-    ``job``: the problems stacked to a padded length Q, and how many of them are real (the
-    padding is never solved).
+    ``job``: the problems stacked to a padded length Q, how many of them are real (the padding
+    is never solved) and the step limit per fit (an input, so one program serves every limit).
 
     The solver is stepped through its documented interface (``init``, ``step``,
     ``terminate``), one step of every busy lane at a time, with the same stopping rule as
@@ -472,7 +472,7 @@ def _solve_queue(spec: _Spec, job: tuple[_Problem, Any], solver_name: str, max_s
     so the lanes stay busy until the queue runs dry instead of waiting for the slowest fit of
     a chunk.
     """
-    probs, n_real = job
+    probs, n_real, max_steps = job
     Q = probs.target.shape[0]
     L = min(QUEUE_LANES, Q)
     solver = _make_solver(solver_name)
@@ -945,8 +945,8 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
             q = next(k for k in QUEUE_SIZES if k >= len(chunk))
             chunk = chunk + [chunk[-1]] * (q - len(chunk))  # padding, never solved
             stacked = jax.tree_util.tree_map(lambda *xs: np.stack(xs), *chunk)
-            job = (stacked, np.asarray(len(idx)))
-            return idx, [_run("queue", spec, job, solver, max_steps)], forced  # asynchronous
+            job = (stacked, np.asarray(len(idx)), np.asarray(max_steps))
+            return idx, [_run("queue", spec, job, solver, None)], forced  # asynchronous
         chunk = chunk + [chunk[-1]] * (size - len(chunk))  # padding lanes repeat a real one
         parts = []
         for d, dev in enumerate(jax.devices()):

@@ -181,6 +181,10 @@ def test_fit_that_cannot_converge_says_so_without_nan():
     assert not r.converged
     assert "without converging" in r.message
     assert np.all(np.isfinite(r.params.as_vector()))
+    for b in fitting.fit_contours([c, c + [1.0, 0.0]], max_steps=2):  # a batch's queue too
+        assert not b.converged and "without converging" in b.message
+        assert b.steps == 2 and np.isfinite(b.rms_mm)
+        assert np.all(np.isfinite(b.params.as_vector()))
 
 
 _TWO_DEVICES = """
