@@ -241,7 +241,8 @@ def _vector(spec: _Spec, prob: _Problem, u: jnp.ndarray) -> jnp.ndarray:
 
 def host_vector(params: ShapeParams) -> np.ndarray:
     """The flat parameter vector as a NumPy array (no device round trip)."""
-    return np.array([float(np.asarray(getattr(params, k))) for k in FIELDS])
+    # the pytree leaves are the fields in FIELDS order (equinox's attribute access is slow)
+    return np.array([float(np.asarray(v)) for v in jax.tree_util.tree_leaves(params)])
 
 
 def _palate_vector(palate: Palate | None) -> np.ndarray:
