@@ -18,14 +18,17 @@ comparable change everywhere.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import lineax as lx
 import numpy as np
 import optimistix as optx
 
@@ -63,6 +66,15 @@ BATCH_CHUNK = 16
 #: Solver tolerances (optimistix's Cauchy criterion on the scaled variables and the loss).
 RTOL = 1e-5
 ATOL = RTOL
+#: Initial trust-region step size of the Levenberg-Marquardt solver (its damping is the
+#: inverse: 0.1 in the units of the scaled residuals and variables), and the ratios of actual
+#: to predicted reduction below which the trust region shrinks and above which it grows
+#: (Moré's classical 0.25 and 0.75).  With optimistix's defaults (1; 0.01 and 0.99) the damping
+#: stays so high that fits creep along the contour's weakly determined directions: on 81 noisy
+#: contours 34 % more steps, the slowest fit capped at 256 steps instead of 70, and the same or
+#: higher RMS (docs/fitting.md, Solvers).
+LM_INITIAL_STEP = 10.0
+LM_CUTOFFS = (0.25, 0.75)
 
 
 def _bucket(n: int, lo: int = 128) -> int:
@@ -357,9 +369,45 @@ def _residuals(u, args):
     return _residuals_and_pieces(u, args)[0]
 
 
+class _TrustRegion(optx.ClassicalTrustRegion):
+    """optimistix's classical trust region, starting from ``initial_step_size``."""
+
+    initial_step_size: float = 1.0
+
+    def init(self, y, f_info_struct):
+        state = super().init(y, f_info_struct)
+        return eqx.tree_at(lambda s: s.step_size, state,
+                           jnp.full_like(state.step_size, self.initial_step_size))
+
+
+def _silent(**_):
+    return None
+
+
+class _LevenbergMarquardt(optx.AbstractGaussNewton):
+    """optimistix's Levenberg-Marquardt (damped Newton descent in a classical trust region,
+    damping = 1 / step size) with the initial step size :data:`LM_INITIAL_STEP`."""
+
+    rtol: float
+    atol: float
+    norm: Callable
+    descent: optx.DampedNewtonDescent
+    search: _TrustRegion
+    verbose: Callable
+
+    def __init__(self, rtol: float, atol: float, initial_step_size: float = LM_INITIAL_STEP):
+        self.rtol = rtol
+        self.atol = atol
+        self.norm = optx.max_norm
+        self.descent = optx.DampedNewtonDescent(linear_solver=lx.QR())
+        self.search = _TrustRegion(low_cutoff=LM_CUTOFFS[0], high_cutoff=LM_CUTOFFS[1],
+                                   initial_step_size=initial_step_size)
+        self.verbose = _silent
+
+
 def _make_solver(name: str):
     if name == "levenberg-marquardt":
-        return optx.LevenbergMarquardt(rtol=RTOL, atol=ATOL)
+        return _LevenbergMarquardt(rtol=RTOL, atol=ATOL)
     if name == "gauss-newton":
         return optx.GaussNewton(rtol=RTOL, atol=ATOL)
     if name == "bfgs":
@@ -385,11 +433,44 @@ def _start(spec: _Spec, prob: _Problem) -> _Problem:
                         jnp.where(use_alt, prob.z0_alt, prob.z0)))
 
 
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
+def _residuals_jac_first(spec: _Spec, u, prob):
+    """:func:`_residuals_and_pieces` whose derivative is a materialised Jacobian.
+
+    The least-squares solvers linearise the residuals at every step and then apply the
+    linearisation to the basis (the QR of the damped system), to the step (the trust region's
+    predicted reduction) and keep it in their state.  With this rule the linearisation is one
+    forward pass that computes the residuals, the pieces and the (n, p) Jacobian together; the
+    linear map the solver keeps is ``J @ du``, instead of the whole tangent program of the
+    residuals and everything it needs.  ``prob`` is data: its tangent is taken as zero.
+    """
+    return _residuals_and_pieces(u, (spec, prob))
+
+
+@_residuals_jac_first.defjvp
+def _residuals_jac_first_jvp(spec, primals, tangents):
+    u, prob = primals
+    du = tangents[0]
+
+    def with_value(v):
+        r, pieces = _residuals_and_pieces(v, (spec, prob))
+        return r, (r, pieces)
+
+    J, (r, pieces) = jax.jacfwd(with_value, has_aux=True)(u)
+    zeros = jax.tree_util.tree_map(jnp.zeros_like, pieces)
+    return (r, pieces), (J @ du, zeros)
+
+
+def _lsq_objective(u, args):
+    spec, prob = args
+    return _residuals_jac_first(spec, u, prob)
+
+
 def _objective(solver_name: str):
     """What the solver takes: the residuals (least squares) or half their squared norm (BFGS),
     with the pieces the result reports as aux."""
     if solver_name != "bfgs":
-        return _residuals_and_pieces
+        return _lsq_objective
 
     def loss(u, a):
         r, pieces = _residuals_and_pieces(u, a)
