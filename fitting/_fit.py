@@ -587,6 +587,16 @@ def _solve_queue(spec: _Spec, job: tuple[_Problem, Any, Any], solver_name: str, 
             new, old)
 
     aux_struct = eqx.combine(dyn, static).aux
+
+    def target_jacobian(dyn, prob):
+        # the solver's own linearisation at its last accepted point (see _solve)
+        J_r = eqx.combine(dyn, static).f_info.jac.as_matrix()[: prob.target.shape[0]]
+        sw = jnp.sqrt(prob.target_w / jnp.sum(prob.target_w))
+        return J_r / jnp.where(sw > 0.0, sw, 1.0)[:, None]
+
+    # least squares: the Jacobians of the results are the solver's (BFGS keeps none)
+    jac_out = None if solver_name == "bfgs" else jnp.zeros(
+        (Q, probs.target.shape[1], u0.shape[0]))
     carry = dict(
         idx=jnp.arange(L), y=jnp.zeros((L, u0.shape[0])), dyn=dyn, prob=lane_probs,
         steps=jnp.zeros(L, jnp.int32), res=jnp.full(L, ok_code), done=jnp.zeros(L, bool),
@@ -595,6 +605,7 @@ def _solve_queue(spec: _Spec, job: tuple[_Problem, Any, Any], solver_name: str, 
         aux_out=jax.tree_util.tree_map(lambda a: jnp.zeros((Q,) + a.shape[1:], a.dtype),
                                        aux_struct),
         steps_out=jnp.zeros(Q, jnp.int32), res_out=jnp.full(Q, ok_code),
+        **({} if jac_out is None else {"J_out": jac_out}),
     )
 
     def body(c):
@@ -606,9 +617,9 @@ def _solve_queue(spec: _Spec, job: tuple[_Problem, Any, Any], solver_name: str, 
         capped = ~stop & (steps >= max_steps)
         res = jnp.where(run, jnp.where(capped, cap_code, res), c["res"])
         done = c["done"] | (run & (stop | capped))
-        y = lanes_where(run, y, c["y"])
-        dyn = lanes_where(run, new_dyn, c["dyn"])
-        c = {**c, "y": y, "dyn": dyn, "steps": steps, "res": res, "done": done}
+        # No lane is both busy and done here (a lane that ends is refilled or retired below),
+        # so only the retired lanes did not run: their state is never read again.
+        c = {**c, "y": y, "dyn": new_dyn, "steps": steps, "res": res, "done": done}
         # only on steps where some fit has ended: skipped otherwise (a batch of similar fits
         # ends on few steps)
         return jax.lax.cond(jnp.any(c["active"] & done), refill, lambda c: c, c)
@@ -622,6 +633,9 @@ def _solve_queue(spec: _Spec, job: tuple[_Problem, Any, Any], solver_name: str, 
             y_out=c["y_out"].at[tgt].set(c["y"], mode="drop"),
             aux_out=jax.tree_util.tree_map(lambda o, a: o.at[tgt].set(a, mode="drop"),
                                            c["aux_out"], aux),
+            **({} if jac_out is None else
+               {"J_out": c["J_out"].at[tgt].set(jax.vmap(target_jacobian)(c["dyn"], c["prob"]),
+                                                mode="drop")}),
             steps_out=c["steps_out"].at[tgt].set(c["steps"], mode="drop"),
             res_out=c["res_out"].at[tgt].set(c["res"], mode="drop"),
         )
@@ -640,9 +654,9 @@ def _solve_queue(spec: _Spec, job: tuple[_Problem, Any, Any], solver_name: str, 
         )
 
     c = jax.lax.while_loop(lambda c: jnp.any(c["active"]), body, carry)
-    return jax.vmap(lambda prob, u, pieces, res, steps: _outputs(
-        spec, prob, u, pieces, None, res, steps))(
-        probs, c["y_out"], c["aux_out"], c["res_out"], c["steps_out"])
+    return jax.vmap(lambda prob, u, pieces, J, res, steps: _outputs(
+        spec, prob, u, pieces, J, res, steps))(
+        probs, c["y_out"], c["aux_out"], c.get("J_out"), c["res_out"], c["steps_out"])
 
 
 def _candidates(contour: Contour, free: tuple[str, ...]) -> tuple[ShapeParams, ShapeParams]:
@@ -765,12 +779,14 @@ def _finish(contour, init, spec, free, out, seconds) -> FitResult:
     rms = float(np.sqrt(np.mean(both ** 2))) if finite else float("inf")
     mx = float(both.max()) if finite else float("inf")
     J = J[:n]
-    sv = np.linalg.svd(J, compute_uv=False) if finite else np.full(len(free), np.nan)
+    sv = np.full(len(free), np.nan)
     std = {}
     p = len(free)
+    if finite:
+        _, sv, vt = np.linalg.svd(J, full_matrices=False)
     if finite and n > p:
         sigma2 = float(np.sum(d_t ** 2) / (n - p))
-        _, svals, vt = np.linalg.svd(J, full_matrices=False)
+        svals = sv
         seen = svals > 1e-8 * svals[0]
         inv = np.where(seen, 1.0 / np.where(seen, svals, 1.0) ** 2, 0.0)
         cov = sigma2 * (vt.T * inv) @ vt

@@ -87,28 +87,25 @@ def _chain_residuals(V: np.ndarray, t: np.ndarray, P: np.ndarray):
     tau = np.clip((rx * dx + ry * dy) / L2[:, None, :], 0.0, 1.0)
     ex, ey = rx - tau * dx, ry - tau * dy
     d2 = ex * ex + ey * ey
-    k = np.argmin(d2, axis=-1)  # (S, N)
-    s_i, n_i = np.ogrid[:S, :N]
-    dist = np.sqrt(np.maximum(d2[s_i, n_i, k], 1e-24))
-    nx, ny = ex[s_i, n_i, k] / dist, ey[s_i, n_i, k] / dist
-    tk = tau[s_i, n_i, k]
+    k = np.argmin(d2, axis=-1)[..., None]  # (S, N, 1)
+    dist = np.sqrt(np.maximum(np.take_along_axis(d2, k, -1), 1e-24))
+    nx = np.take_along_axis(ex, k, -1) / dist
+    ny = np.take_along_axis(ey, k, -1) / dist
+    tk = np.take_along_axis(tau, k, -1)
+    # the closest point R = (1 - tk) V_k + tk V_{k+1}: d|p - R| / d V_j = -w_j n
+    j = np.arange(4)
+    w = np.where(j == k, 1.0 - tk, 0.0) + np.where(j == k + 1, tk, 0.0)  # (S, N, 4)
     J = np.zeros((S, N + 3, 9))
-    for j in range(4):  # vertex j starts segment j and ends segment j - 1
-        w = np.zeros_like(tk)
-        if j < 3:
-            w = w + np.where(k == j, 1.0 - tk, 0.0)
-        if j > 0:
-            w = w + np.where(k == j - 1, tk, 0.0)
-        J[:, :N, 2 * j] = -w * nx
-        J[:, :N, 2 * j + 1] = -w * ny
+    J[:, :N, 0:8:2] = -w * nx
+    J[:, :N, 1:8:2] = -w * ny
     J[:, :N, 8] = -1.0
     L = np.sqrt(L2)
     short = L < _MIN_SEGMENT_MM
-    u = D / L[..., None]  # d L_i / d V_{i+1} = u_i, d / d V_i = -u_i
+    u = np.where(short[..., None], D / L[..., None], 0.0)  # d L_i / d V_{i+1} = u_i
     for i in range(3):
-        g = np.where(short[:, i, None], u[:, i], 0.0)
-        J[:, N + i, 2 * i:2 * i + 2] = g
-        J[:, N + i, 2 * i + 2:2 * i + 4] = -g
+        J[:, N + i, 2 * i:2 * i + 2] = u[:, i]
+        J[:, N + i, 2 * i + 2:2 * i + 4] = -u[:, i]
+    dist = dist[..., 0]
     r = np.concatenate([dist - t[:, None], np.maximum(_MIN_SEGMENT_MM - L, 0.0)], axis=1)
     return r, J
 
@@ -143,29 +140,29 @@ def _refine_chains(V: np.ndarray, t0: np.ndarray, P: np.ndarray, *,
     eye = np.eye(9)
     keep_t = 1.0 if fit_thickness else 0.0
 
+    prior2 = _CHAIN_PRIOR ** 2
+
     def cost(x, rows):
+        # residuals and Jacobian of the data; the prior _CHAIN_PRIOR (x - x0) enters the sums
         r, J = _chain_residuals(x[:, :8].reshape(-1, 4, 2), x[:, 8], P[rows])
         J[..., 8] *= keep_t
-        r = np.concatenate([r, _CHAIN_PRIOR * (x - x0[rows])], axis=1)
-        J = np.concatenate([J, np.broadcast_to(_CHAIN_PRIOR * eye, (len(x), 9, 9))], axis=1)
-        return r, J
+        dev = x - x0[rows]
+        return r, J, np.sum(r * r, -1) + prior2 * np.sum(dev * dev, -1)
 
     rows = np.arange(len(x))
-    r, J = cost(x, rows)
-    c = np.sum(r * r, -1)
+    r, J, c = cost(x, rows)
     lam = np.full(len(x), 1e-2)
     active = np.ones(len(x), dtype=bool)
     for _ in range(_CHAIN_ITERATIONS):
         a = np.nonzero(active)[0]  # rows still iterating (finished ones are not recomputed)
         Ja, ra = J[a], r[a]
-        A = np.einsum("snp,snq->spq", Ja, Ja)
-        g = np.einsum("snp,sn->sp", Ja, ra)
+        A = np.matmul(Ja.transpose(0, 2, 1), Ja) + prior2 * eye
+        g = np.matmul(Ja.transpose(0, 2, 1), ra[..., None])[..., 0] + prior2 * (x[a] - x0[a])
         damp = lam[a, None] * (np.diagonal(A, axis1=1, axis2=2) + 1e-9)
         dx = -np.linalg.solve(A + damp[:, :, None] * eye, g[..., None])[..., 0]
         xn = x[a] + dx
         xn[:, 8] = np.maximum(xn[:, 8], 1.0)
-        rn, Jn = cost(xn, a)
-        cn = np.sum(rn * rn, -1)
+        rn, Jn, cn = cost(xn, a)
         better = cn < c[a]
         acc = a[better]
         x[acc], r[acc], J[acc], c[acc] = xn[better], rn[better], Jn[better], cn[better]
@@ -181,6 +178,16 @@ def _refine_chains(V: np.ndarray, t0: np.ndarray, P: np.ndarray, *,
     return x[best, :8].reshape(C, 4, 2), x[best, 8]
 
 
+def _breakpoint_grid():
+    grid = np.linspace(0.1, 0.9, 17)
+    u1, u2 = np.meshgrid(np.arange(17), np.arange(17), indexing="ij")
+    return grid, u1, u2, grid[u2] > grid[u1] + 0.05
+
+
+#: The breakpoint grid of :func:`_grid_chain` (relative positions, index pairs, valid pairs).
+_GRID = _breakpoint_grid()
+
+
 def _grid_chain(dense: np.ndarray, t: float) -> np.ndarray:
     """The median chain (4, 2), tip first, from the contour offset inwards by ``t``."""
     C = _resample(dense, 200)
@@ -192,12 +199,10 @@ def _grid_chain(dense: np.ndarray, t: float) -> np.ndarray:
     n = i_tip - i_root
     # three-segment chains (i_root, i2, i1, i_tip) over a grid of breakpoints; the best one has
     # the smallest largest deviation (first of equals in grid order)
-    grid = np.linspace(0.1, 0.9, 17)
+    grid, u1, u2, ok = _GRID
     cand = i_root + np.round(grid * n).astype(int)
     nodes = np.concatenate([[i_root], cand, [i_tip]])
     E = _segment_errors(C, nodes)
-    u1, u2 = np.meshgrid(np.arange(17), np.arange(17), indexing="ij")
-    ok = grid[u2] > grid[u1] + 0.05
     e = np.maximum(np.maximum(E[0, 1 + u1], E[1 + u1, 1 + u2]), E[1 + u2, -1])
     e = np.where(ok, e, np.inf)
     best = int(np.argmin(e))
