@@ -6,7 +6,7 @@
   two-sided residuals computed with the plain NumPy reference model, from the same start;
 * ``fit_contours`` on a batch of 64 contours (warm), contours per second;
 * ``fit_contours`` on a 64-frame vowel sequence (the presets interpolated, 0.3 mm noise): how
-  a realistic batch runs, with fits of very different lengths (median 10 steps, slowest 87).
+  a realistic batch runs, with fits of very different lengths (median 9 steps, slowest 48).
 Ratios are against the SciPy baseline measured in the same run.
 """
 

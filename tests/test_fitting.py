@@ -2,6 +2,7 @@ import math
 import warnings
 
 import numpy as np
+import optimistix as optx
 import pytest
 
 import data_synthetic
@@ -173,6 +174,20 @@ def test_contour_in_cm_warns_about_units_and_duplicates_are_dropped():
         prep = fitting.prepare_contour(np.concatenate([c[:5], c[4:5], c[5:]]))
     assert len(prep.points) == len(c)
     assert any("repeated" in str(w.message) for w in rec)
+
+
+def test_levenberg_marquardt_starts_from_the_documented_damping():
+    """The solver is optimistix's Levenberg-Marquardt with the initial step size and the trust
+    region ratios of docs/fitting.md (Solvers); this fails if optimistix's trust-region state
+    stops carrying the step size the override sets."""
+    import jax.numpy as jnp
+
+    from fitting._fit import LM_CUTOFFS, LM_INITIAL_STEP, _make_solver
+
+    lm = _make_solver("levenberg-marquardt")
+    assert isinstance(lm.descent, optx.DampedNewtonDescent)
+    assert float(lm.search.init(jnp.zeros(3), None).step_size) == LM_INITIAL_STEP
+    assert (lm.search.low_cutoff, lm.search.high_cutoff) == LM_CUTOFFS
 
 
 def test_fit_that_cannot_converge_says_so_without_nan():
@@ -396,7 +411,7 @@ def test_a_fit_far_above_the_noise_is_solved_again_from_the_other_pose():
 
 def test_a_batch_with_slow_and_fast_fits_gives_each_its_own_result():
     """The batch's lanes take the next contour as soon as their fit ends: every contour still
-    gets the result of its own solve (frame 14 takes about 90 steps, its neighbours about 10;
+    gets the result of its own solve (frame 14 takes about 40 steps, its neighbours 6 to 11;
     mixed with shifted copies of the first frame, 20 contours run in one queue)."""
     contours, _ = data_synthetic.vowel_sequence(64)
     batch = contours[8:20] + [contours[0] + [dx, 0.0] for dx in np.linspace(-2, 2, 8)]
