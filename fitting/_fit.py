@@ -18,6 +18,7 @@ comparable change everywhere.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import time
@@ -288,6 +289,8 @@ def _lift(pts2):
 #: Newton steps of the target -> surface projection, and its convergence threshold (mm).
 _PROJECTION_STEPS = 10
 PROJECTION_TOL_MM = 1e-6
+#: |h| (mm) below which, at every point, the projection stops before its last step.
+_PROJECTION_EXIT_MM = 1e-10
 
 
 def _surface_distance(P, rho, V0, pts2, steps: int = _PROJECTION_STEPS,
@@ -305,18 +308,23 @@ def _surface_distance(P, rho, V0, pts2, steps: int = _PROJECTION_STEPS,
         f = jnp.maximum(f, 1e-300)
         return rho / f - rho / V0, (-rho / (f * f))[:, None] * g[:, :2]
 
-    def step(carry, _):
-        x, _, _ = carry
+    def body(carry):
+        x, _, _, i = carry
         h, gh = h_and_grad(x)
         dx = (h / jnp.maximum(jnp.sum(gh * gh, -1), 1e-300))[:, None] * gh
         length = jnp.sqrt(jnp.sum(dx * dx, -1))
         dx = dx * jnp.minimum(1.0, 2.0 * jnp.abs(h) / jnp.maximum(length, 1e-300))[:, None]
-        return (x - dx, x, h), None
+        return x - dx, x, h, i + 1
 
-    # ``steps`` updates, then h at the last iterate from one more pass of the loop body (one
-    # copy of the field kernel in the program)
+    def more(carry):
+        _, _, h, i = carry
+        return (i == 0) | ((i <= steps) & (jnp.max(jnp.abs(h)) > _PROJECTION_EXIT_MM))
+
+    # Up to ``steps`` updates, each pass evaluating h at the current iterate (one copy of the
+    # field kernel in the program); the loop ends early once every point is on the surface to
+    # _PROJECTION_EXIT_MM, typically after 4 or 5 passes instead of 11.
     h0 = jnp.zeros(pts2.shape[0], pts2.dtype)
-    (_, x, h), _ = jax.lax.scan(step, (pts2, pts2, h0), None, length=steps + 1)
+    _, x, h, _ = jax.lax.while_loop(more, body, (pts2, pts2, h0, jnp.asarray(0)))
     return jnp.linalg.norm(x - pts2, axis=-1), jnp.abs(h)
 
 
@@ -714,20 +722,32 @@ def _problem(contour: Contour, init: ShapeParams, spec: _Spec, palate: Palate | 
     end_segments = np.array([head + zone, head + len(C) - 1 - zone])
     vec = host_vector(init)
     vec_alt = vec if alt is None else host_vector(alt)
-    neutral = host_vector(ShapeParams.default())
     # NumPy leaves: the compiled program takes them as they are (no per-array device dispatch)
     f64 = np.float64
-    return _Problem(
+    return _new_problem(
         base=vec.astype(f64),
         z0=_transform(spec, vec).astype(f64),
         base_alt=vec_alt.astype(f64), z0_alt=_transform(spec, vec_alt).astype(f64),
-        z_neutral=_transform(spec, neutral).astype(f64),
+        z_neutral=_transform(spec, _NEUTRAL_VECTOR).astype(f64),
         target=target, target_w=tw, dense=dense, dense_mask=dmask, ends=ends.astype(f64),
         end_segments=end_segments.astype(f64),
         tip_free=np.asarray(0.0 if _tip_visible(contour, tip) else 1.0, f64),
         prior_weight=np.asarray(float(prior_weight), f64),
         palate=_palate_vector(palate).astype(f64), use_palate=np.asarray(palate is not None),
     )
+
+
+#: The neutral tongue's parameter vector (the prior's centre).
+_NEUTRAL_VECTOR = host_vector(ShapeParams.default())
+_PROBLEM_FIELDS = tuple(f.name for f in dataclasses.fields(_Problem))
+_PROBLEM_TREEDEF = jax.tree_util.tree_structure(
+    _Problem(**{k: np.zeros(0) for k in _PROBLEM_FIELDS}))
+
+
+def _new_problem(**leaves) -> _Problem:
+    """A :class:`_Problem` from its arrays, by unflattening the pytree: the same frozen module as
+    equinox's ``__init__`` (which has no converters or checks here) in a tenth of the time."""
+    return jax.tree_util.tree_unflatten(_PROBLEM_TREEDEF, [leaves[k] for k in _PROBLEM_FIELDS])
 
 
 TIP_MODES = ("auto", "visible", "missing")

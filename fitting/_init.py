@@ -31,29 +31,31 @@ def _resample(P: np.ndarray, n: int) -> np.ndarray:
 
 
 def _inward_normals(P: np.ndarray) -> np.ndarray:
-    """Unit normals to the right of the root -> tip direction (into the tongue body)."""
-    t = np.gradient(P, axis=0)
-    t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-12)
-    return np.column_stack([t[:, 1], -t[:, 0]])
+    """Unit normals to the right of the root -> tip direction (into the tongue body), for
+    polylines ``P`` (..., n, 2)."""
+    t = np.gradient(P, axis=-2)
+    t /= np.maximum(np.linalg.norm(t, axis=-1, keepdims=True), 1e-12)
+    return np.stack([t[..., 1], -t[..., 0]], axis=-1)
 
 
-def _segment_errors(C: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """``E[i, j]``: largest distance of ``C[idx[i]..idx[j]]`` from the chord between its ends.
+def _pair_errors(C: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Largest distance of the points ``a..b`` of a polyline from the chord between them.
 
-    ``inf`` where the chord is degenerate or ``j <= i``.
+    ``C`` (B, n, 2) polylines, ``a`` and ``b`` (B, P) point indices of the pairs' ends (pairs
+    of polyline ``C[i]`` in row ``i``).
+    Returns (B, P); ``inf`` where the chord is degenerate or ``b <= a``.
     """
-    A, B = idx[:, None], idx[None, :]
-    d = C[B] - C[A]  # (K, K, 2)
+    rows = np.arange(C.shape[0])[:, None]
+    A = C[rows, a]  # (B, P, 2)
+    d = C[rows, b] - A
     L = np.linalg.norm(d, axis=-1)
     n = np.stack([-d[..., 1], d[..., 0]], axis=-1) / np.maximum(L, 1e-300)[..., None]
-    k = np.arange(len(C))
-    K = len(idx)
-    # (C[k] - C[A]) . n for every pair and point: one matrix product
-    dev = np.abs((n.reshape(K * K, 2) @ C.T).reshape(K, K, -1)
-                 - np.sum(C[A] * n, axis=-1)[..., None])
-    within = (k >= A[..., None]) & (k <= B[..., None])
-    err = np.max(np.where(within, dev, 0.0), axis=-1)
-    return np.where((L >= 1e-9) & (B > A), err, np.inf)
+    # (C[k] - C[a]) . n for every pair and point of the polyline: one matrix product
+    dev = np.abs(np.matmul(n, C.transpose(0, 2, 1)) - np.sum(A * n, axis=-1)[..., None])
+    k = np.arange(C.shape[1])
+    within = (k >= a[..., None]) & (k <= b[..., None])
+    err = np.max(dev, axis=-1, where=within, initial=0.0)
+    return np.where((L >= 1e-9) & (b > a), err, np.inf)
 
 
 #: Thickness starts of the chain refinement, relative to the base's ``rho / V0``.
@@ -180,34 +182,47 @@ def _refine_chains(V: np.ndarray, t0: np.ndarray, P: np.ndarray, *,
 
 def _breakpoint_grid():
     grid = np.linspace(0.1, 0.9, 17)
-    u1, u2 = np.meshgrid(np.arange(17), np.arange(17), indexing="ij")
-    return grid, u1, u2, grid[u2] > grid[u1] + 0.05
+    u1, u2 = np.nonzero(grid[None, :] > grid[:, None] + 0.05)  # breakpoint pairs, in order
+    return grid, u1, u2
 
 
-#: The breakpoint grid of :func:`_grid_chain` (relative positions, index pairs, valid pairs).
+#: The breakpoint grid of :func:`_grid_chains`: relative positions along the contour and the
+#: (root-side, tip-side) index pairs of the candidate breakpoints, in grid order.
 _GRID = _breakpoint_grid()
 
 
-def _grid_chain(dense: np.ndarray, t: float) -> np.ndarray:
-    """The median chain (4, 2), tip first, from the contour offset inwards by ``t``."""
-    C = _resample(dense, 200)
+def _grid_chains(denses, t: float) -> np.ndarray:
+    """Median chains (B, 4, 2), tip first, from the contours offset inwards by ``t``.
+
+    Per contour: resampled to 200 points and offset by ``t``; the chain runs from a root node
+    to a tip node on the offset curve, through the pair of breakpoints (from a grid) whose
+    three-segment polyline deviates least from it (the smallest largest deviation; the first
+    of equals in grid order).  All contours of the batch are searched in one set of array
+    operations.
+    """
+    C = np.stack([_resample(d, 200) for d in denses])
     C = C + t * _inward_normals(C)
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(C, axis=0), axis=1))])
-    # the model's tip cap reaches t beyond vl0; the root fan reaches ~t/2 past vl3 along the root
-    i_tip = int(np.searchsorted(s, max(s[-1] - t, 0.5 * s[-1])))
-    i_root = int(np.searchsorted(s, min(0.25 * t, 0.2 * s[-1])))
-    n = i_tip - i_root
-    # three-segment chains (i_root, i2, i1, i_tip) over a grid of breakpoints; the best one has
-    # the smallest largest deviation (first of equals in grid order)
-    grid, u1, u2, ok = _GRID
-    cand = i_root + np.round(grid * n).astype(int)
-    nodes = np.concatenate([[i_root], cand, [i_tip]])
-    E = _segment_errors(C, nodes)
-    e = np.maximum(np.maximum(E[0, 1 + u1], E[1 + u1, 1 + u2]), E[1 + u2, -1])
-    e = np.where(ok, e, np.inf)
-    best = int(np.argmin(e))
-    i2, i1 = int(cand[u1.flat[best]]), int(cand[u2.flat[best]])
-    return C[[i_tip, i1, i2, i_root]]
+    seg = np.diff(C, axis=1)
+    s = np.concatenate([np.zeros((len(C), 1)),
+                        np.cumsum(np.sqrt(seg[..., 0] ** 2 + seg[..., 1] ** 2), axis=1)], axis=1)
+    total = s[:, -1]
+    # the model's tip cap reaches t beyond vl0; the root fan reaches ~t/2 past vl3 along the
+    # root (indices as np.searchsorted: the number of arc lengths below the value)
+    i_tip = np.sum(s < np.maximum(total - t, 0.5 * total)[:, None], axis=1)
+    i_root = np.sum(s < np.minimum(0.25 * t, 0.2 * total)[:, None], axis=1)
+    grid, u1, u2 = _GRID
+    cand = i_root[:, None] + np.round(grid[None, :] * (i_tip - i_root)[:, None]).astype(int)
+    n_grid, n_pairs = len(grid), len(u1)
+    # the three segments of every candidate chain: root -> cand[u1] -> cand[u2] -> tip
+    ends_a = np.concatenate([np.repeat(i_root[:, None], n_grid, axis=1), cand[:, u1], cand], axis=1)
+    ends_b = np.concatenate([cand, cand[:, u2], np.repeat(i_tip[:, None], n_grid, axis=1)], axis=1)
+    E = _pair_errors(C, ends_a, ends_b)
+    first, middle, last = E[:, :n_grid], E[:, n_grid:n_grid + n_pairs], E[:, n_grid + n_pairs:]
+    e = np.maximum(np.maximum(first[:, u1], middle), last[:, u2])
+    best = np.argmin(e, axis=1)
+    rows = np.arange(len(C))
+    i1, i2 = cand[rows, u2[best]], cand[rows, u1[best]]
+    return C[rows[:, None], np.stack([i_tip, i1, i2, i_root], axis=1)]
 
 
 def _chain_params(chain: np.ndarray, t: float, base: ShapeParams) -> ShapeParams:
@@ -241,7 +256,7 @@ def initial_candidates_batch(denses, *, base: ShapeParams | None = None,
     """:func:`initial_candidates` of several contours, the refinements solved together."""
     base = ShapeParams.default() if base is None else base
     t = float(base.rho) / float(base.V0)
-    chains = np.stack([_grid_chain(d, t) for d in denses])
+    chains = _grid_chains(denses, t)
     pts = np.stack([_resample(d, 60) for d in denses])
     starts = np.broadcast_to(t * np.asarray(_THICKNESS_STARTS), (len(denses), 3))
     refined, t_fit = _refine_chains(chains, starts, pts, fit_thickness=fit_thickness)
