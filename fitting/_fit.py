@@ -194,8 +194,7 @@ class _Problem(eqx.Module):
     end_segments: jnp.ndarray  # (2,) foot parameters within END_ZONE_MM of root / tip
     tip_free: jnp.ndarray  # () 1.0: the target lacks the tip, the model's tip is not pulled
     prior_weight: jnp.ndarray  # () weight of the prior towards the neutral tongue
-    palate: jnp.ndarray  # (12,) flattened palate, see _palate_vector
-    use_palate: jnp.ndarray  # () bool
+    palate: jnp.ndarray  # (12,) flattened palate, see _palate_vector (zeros: none)
 
 
 class _Spec(eqx.Module):
@@ -208,6 +207,9 @@ class _Spec(eqx.Module):
     #: The skeleton stays mirror-symmetric about z = 0 throughout the fit, so the field in the
     #: midsagittal plane is computed from one of every mirrored pair of primitives.
     symmetric: bool = eqx.field(static=True, default=False)
+    #: A palate is given: the residuals hold its penetration penalty (without one, the program
+    #: has neither those 76 residuals nor their Jacobian rows).
+    palate: bool = eqx.field(static=True, default=False)
 
     @property
     def topology(self):
@@ -229,15 +231,17 @@ def is_symmetric(params: ShapeParams) -> bool:
                                    for k in ("l", "c") for i in (4, 6, 8)))
 
 
-def _spec(free: tuple[str, ...], symmetric: bool = False) -> _Spec:
+def _spec(free: tuple[str, ...], symmetric: bool = False, palate: bool = False) -> _Spec:
     """``symmetric``: the fixed fields give a symmetric skeleton (:func:`is_symmetric`); the
-    fit then keeps it symmetric unless ``free`` holds a lateral field or ``z0``."""
+    fit then keeps it symmetric unless ``free`` holds a lateral field or ``z0``.  ``palate``:
+    the fit keeps the outline inside a palate."""
     return _Spec(
         free_idx=tuple(FIELDS.index(k) for k in free),
         is_log=tuple(k in POSITIVE_FIELDS for k in free),
         scale=tuple(_SCALE[k] for k in free),
         prior=tuple(0.0 if math.isinf(_PRIOR_SIGMA[k]) else 1.0 / _PRIOR_SIGMA[k] for k in free),
         symmetric=bool(symmetric) and not set(free) & set(_LATERAL_FIELDS),
+        palate=bool(palate),
     )
 
 
@@ -367,10 +371,12 @@ def _residuals_and_pieces(u, args):
     z = prob.z0 + jnp.asarray(spec.scale) * u
     r_prior = (prob.prior_weight * jnp.asarray(spec.prior) * (z - prob.z_neutral)
                / jnp.asarray(spec.scale) * 0.3)
-    ex = _palate_excess(prob.palate, outline)
-    pen = PALATE_SOFTNESS_MM * jax.nn.softplus(ex / PALATE_SOFTNESS_MM)
-    r_pal = jnp.where(prob.use_palate, PALATE_WEIGHT * pen / math.sqrt(N_RAYS), 0.0)
-    return jnp.concatenate([r_t, r_m, r_prior, r_pal]), (outline, d_t, d_m, inside, ray_res)
+    parts = [r_t, r_m, r_prior]
+    if spec.palate:
+        ex = _palate_excess(prob.palate, outline)
+        pen = PALATE_SOFTNESS_MM * jax.nn.softplus(ex / PALATE_SOFTNESS_MM)
+        parts.append(PALATE_WEIGHT * pen / math.sqrt(N_RAYS))
+    return jnp.concatenate(parts), (outline, d_t, d_m, inside, ray_res)
 
 
 def _residuals(u, args):
@@ -733,7 +739,7 @@ def _problem(contour: Contour, init: ShapeParams, spec: _Spec, palate: Palate | 
         end_segments=end_segments.astype(f64),
         tip_free=np.asarray(0.0 if _tip_visible(contour, tip) else 1.0, f64),
         prior_weight=np.asarray(float(prior_weight), f64),
-        palate=_palate_vector(palate).astype(f64), use_palate=np.asarray(palate is not None),
+        palate=_palate_vector(palate).astype(f64),
     )
 
 
@@ -949,7 +955,7 @@ def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
         alt, init = _candidates(contour, free)
     else:
         init.validate()
-    spec = _spec(free, is_symmetric(init))
+    spec = _spec(free, is_symmetric(init), palate is not None)
     prob = _problem(contour, init, spec, palate, _bucket(len(contour.points)),
                     _bucket(len(fit_polyline(contour)[1])), tip, prior_weight, alt)
     def solve(prob, init):
@@ -1014,7 +1020,7 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
     if init is not None:
         init.validate()
     # initial poses from the contours keep the default (symmetric) lateral fields
-    spec = _spec(free, init is None or is_symmetric(init))
+    spec = _spec(free, init is None or is_symmetric(init), palate is not None)
     nt = _bucket(max(len(c.points) for c in contours))
     nd = _bucket(max(len(fit_polyline(c)[1]) for c in contours))
     n_dev = jax.device_count()
