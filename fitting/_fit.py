@@ -40,7 +40,7 @@ from jtongue.skeleton import skeleton
 from jtongue.topology import DEFAULT_TOPOLOGY, MIDSAGITTAL_TOPOLOGY, Topology
 
 from ._contour import Contour, extend_ends, prepare_contour
-from ._init import initial_candidates, initial_candidates_batch, initial_params
+from ._init import initial_candidates, initial_candidates_batch, initial_params, tip_reached
 from ._outline import N_RAYS, outline_points, polyline_signed_distance
 
 #: Fields a fit moves by default: tip position, median lengths and angles, thickness.
@@ -673,10 +673,13 @@ def _solve_queue(spec: _Spec, job: tuple[_Problem, Any, Any], solver_name: str, 
         probs, c["y_out"], c["aux_out"], c.get("J_out"), c["res_out"], c["steps_out"])
 
 
-def _candidates(contour: Contour, free: tuple[str, ...]) -> tuple[ShapeParams, ShapeParams]:
+def _candidates(contour: Contour, free: tuple[str, ...],
+                tip: str = "auto") -> tuple[ShapeParams, ShapeParams]:
     """The grid-search and the refined initial pose of a contour (the thickness is refined
-    only when the fit moves it)."""
-    return initial_candidates(contour.dense, fit_thickness=_fits_thickness(free))
+    only when the fit moves it; the tip segment reaches past the end of a contour without
+    the tip)."""
+    return initial_candidates(contour.dense, fit_thickness=_fits_thickness(free),
+                              tip=_tip_visible(contour, tip))
 
 
 def _fits_thickness(free: tuple[str, ...]) -> bool:
@@ -689,17 +692,7 @@ def tip_is_visible(contour: Contour) -> bool:
     A contour that reaches the tip turns downwards over its last ~15 mm (the blade curls down to
     the tip); an ultrasound contour usually stops on the blade, still running forwards.
     """
-    C = contour.dense
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(C, axis=0), axis=1))])
-    tail = C[s >= s[-1] - 15.0]
-    if len(tail) < 3:
-        return False
-    t_end = tail[-1] - tail[-2]
-    t_end = t_end / np.linalg.norm(t_end)
-    t0 = tail[1] - tail[0]
-    t0 = t0 / np.linalg.norm(t0)
-    turn = np.degrees(np.arccos(np.clip(t0 @ t_end, -1.0, 1.0)))
-    return bool(t_end[1] < -0.5 or turn > 45.0)
+    return tip_reached(contour.dense)
 
 
 def _problem(contour: Contour, init: ShapeParams, spec: _Spec, palate: Palate | None,
@@ -885,18 +878,20 @@ def _result_text(code: int) -> str:
 
 
 def initial_pose(contour_mm, *, base: ShapeParams | None = None,
-                 fit_thickness: bool = True) -> ShapeParams:
+                 fit_thickness: bool = True, tip: str = "auto") -> ShapeParams:
     """The refined starting pose :func:`fit_contour` builds from a contour's own geometry.
 
     ``base`` supplies the fields the contour does not determine (lateral lengths, coronal
     angles, rho) and the thickness the breakpoint search starts from; default
     :meth:`ShapeParams.default`.  With ``fit_thickness=False`` the pose keeps ``base``'s
-    thickness (``V0``), as a fit that holds ``V0`` fixed needs.  :func:`fit_contour` without
-    ``init`` also tries the unrefined grid-search pose and starts from the one with the lower
-    loss.
+    thickness (``V0``), as a fit that holds ``V0`` fixed needs.  ``tip`` as in
+    :func:`fit_contour`: for a contour that does not reach the tip, the tip segment reaches
+    past its end.  :func:`fit_contour` without ``init`` also tries the unrefined grid-search
+    pose and starts from the one with the lower loss.
     """
-    return initial_params(prepare_contour(contour_mm).dense, base=base,
-                          fit_thickness=fit_thickness)
+    contour = prepare_contour(contour_mm)
+    return initial_params(contour.dense, base=base, fit_thickness=fit_thickness,
+                          tip=_tip_visible(contour, tip))
 
 
 def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
@@ -952,7 +947,7 @@ def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
     contour = prepare_contour(contour_mm, name=name)
     alt = None
     if init is None:
-        alt, init = _candidates(contour, free)
+        alt, init = _candidates(contour, free, tip)
     else:
         init.validate()
     spec = _spec(free, is_symmetric(init), palate is not None)
@@ -1054,7 +1049,8 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
         chunk = []
         if forced is None and init is None:  # the chunk's pose refinements solved together
             cands = initial_candidates_batch([contours[i].dense for i in idx],
-                                             fit_thickness=_fits_thickness(free))
+                                             fit_thickness=_fits_thickness(free),
+                                             tips=[_tip_visible(contours[i], tip) for i in idx])
             for i, (alt, ref) in zip(idx, cands, strict=True):
                 alts[i], inits[i] = alt, ref
         for k, i in enumerate(idx):

@@ -5,7 +5,10 @@ contour is offset inwards by ``t`` (towards the tongue body), the tip point ``vl
 ``t`` behind the contour's tip end along that offset curve, and the two inner median points are
 the breakpoints of the three-segment polyline that best follows the offset curve (a small grid
 search).  The root segment therefore already bends down into the pharynx when the contour does,
-instead of hanging straight back from the dorsum.
+instead of hanging straight back from the dorsum.  The offset's normals come from chords of a
+few mm (a tracing's noise would make the spline's own normals, and so the offset, jagged), and
+a contour that stops short of the tip (ultrasound) is first continued past its end, so that the
+chain's tip segment reaches beyond it as the tongue does.
 
 That search assumes the base's thickness, which can be far from the tongue's.  The chain and
 the thickness are then refined together: the model's outline is, to first order, the chain's
@@ -30,10 +33,25 @@ def _resample(P: np.ndarray, n: int) -> np.ndarray:
     return np.column_stack([np.interp(u, s, P[:, 0]), np.interp(u, s, P[:, 1])])
 
 
+#: Half-width (mm) of the chord that gives the offset's normals: a tracing's noise turns the
+#: normals of its dense spline by tens of degrees from point to point, and the offset by ``t``
+#: multiplies that into a jagged curve (2.5x the contour's length at 0.3 mm noise), which sends
+#: the breakpoint search astray.
+_NORMAL_HALF_WIDTH_MM = 3.0
+
+
 def _inward_normals(P: np.ndarray) -> np.ndarray:
     """Unit normals to the right of the root -> tip direction (into the tongue body), for
-    polylines ``P`` (..., n, 2)."""
-    t = np.gradient(P, axis=-2)
+    polylines ``P`` (..., n, 2) of evenly spaced points: from the chord between the points
+    :data:`_NORMAL_HALF_WIDTH_MM` before and after each (clipped at the ends)."""
+    n = P.shape[-2]
+    length = np.sum(np.linalg.norm(np.diff(P, axis=-2), axis=-1), axis=-1)
+    k = np.maximum(1, np.round(_NORMAL_HALF_WIDTH_MM * (n - 1) / np.maximum(length, 1e-12)))
+    i = np.arange(n)
+    k = k.astype(int)[..., None]
+    ahead = np.minimum(i + k, n - 1)[..., None]
+    behind = np.maximum(i - k, 0)[..., None]
+    t = np.take_along_axis(P, ahead, axis=-2) - np.take_along_axis(P, behind, axis=-2)
     t /= np.maximum(np.linalg.norm(t, axis=-1, keepdims=True), 1e-12)
     return np.stack([t[..., 1], -t[..., 0]], axis=-1)
 
@@ -180,6 +198,40 @@ def _refine_chains(V: np.ndarray, t0: np.ndarray, P: np.ndarray, *,
     return x[best, :8].reshape(C, 4, 2), x[best, 8]
 
 
+#: How far (mm) past the anterior end of a contour that stops short of the tip (ultrasound)
+#: the breakpoint search assumes the tongue to go on, straight along the contour's last few
+#: mm: the tip segment then reaches past the contour's end, as the tongue does, instead of the
+#: chain ending there and spending a segment on the root's end.
+_HIDDEN_TIP_MM = 15.0
+
+
+def tip_reached(dense: np.ndarray) -> bool:
+    """Whether a contour's anterior end wraps round the tip: it turns downwards over its last
+    ~15 mm (the blade curls down to the tip); an ultrasound contour usually stops on the blade,
+    still running forwards.  ``dense`` (M, 2), root first, densely sampled."""
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
+    tail = dense[s >= s[-1] - 15.0]
+    if len(tail) < 3:
+        return False
+    t_end = tail[-1] - tail[-2]
+    t_end = t_end / np.linalg.norm(t_end)
+    t0 = tail[1] - tail[0]
+    t0 = t0 / np.linalg.norm(t0)
+    turn = np.degrees(np.arccos(np.clip(t0 @ t_end, -1.0, 1.0)))
+    return bool(t_end[1] < -0.5 or turn > 45.0)
+
+
+def _continued(dense: np.ndarray, length_mm: float) -> np.ndarray:
+    """``dense`` continued straight past its anterior end by ``length_mm`` (0.5 mm spacing),
+    along the direction of its last 3 mm."""
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
+    tail = dense[s >= s[-1] - 3.0]
+    u = tail[-1] - tail[0]
+    u = u / max(float(np.linalg.norm(u)), 1e-12)
+    steps = np.linspace(0.5, length_mm, max(1, int(round(length_mm / 0.5))))
+    return np.concatenate([dense, dense[-1] + steps[:, None] * u])
+
+
 def _breakpoint_grid():
     grid = np.linspace(0.1, 0.9, 17)
     u1, u2 = np.nonzero(grid[None, :] > grid[:, None] + 0.05)  # breakpoint pairs, in order
@@ -191,15 +243,19 @@ def _breakpoint_grid():
 _GRID = _breakpoint_grid()
 
 
-def _grid_chains(denses, t: float) -> np.ndarray:
+def _grid_chains(denses, t: float, tips=None) -> np.ndarray:
     """Median chains (B, 4, 2), tip first, from the contours offset inwards by ``t``.
 
     Per contour: resampled to 200 points and offset by ``t``; the chain runs from a root node
     to a tip node on the offset curve, through the pair of breakpoints (from a grid) whose
     three-segment polyline deviates least from it (the smallest largest deviation; the first
-    of equals in grid order).  All contours of the batch are searched in one set of array
-    operations.
+    of equals in grid order).  A contour whose tip is not reached (``tips[i]`` False) is first
+    continued by :data:`_HIDDEN_TIP_MM`.  All contours of the batch are searched in one set of
+    array operations.
     """
+    if tips is not None:
+        denses = [d if seen else _continued(d, _HIDDEN_TIP_MM)
+                  for d, seen in zip(denses, tips, strict=True)]
     C = np.stack([_resample(d, 200) for d in denses])
     C = C + t * _inward_normals(C)
     seg = np.diff(C, axis=1)
@@ -246,17 +302,23 @@ def _chain_params(chain: np.ndarray, t: float, base: ShapeParams) -> ShapeParams
 
 
 def initial_candidates(dense: np.ndarray, *, base: ShapeParams | None = None,
-                       fit_thickness: bool = True) -> tuple[ShapeParams, ShapeParams]:
+                       fit_thickness: bool = True,
+                       tip: bool | None = None) -> tuple[ShapeParams, ShapeParams]:
     """The grid-search pose and its refinement (see :func:`initial_params`), in that order."""
-    return initial_candidates_batch([dense], base=base, fit_thickness=fit_thickness)[0]
+    return initial_candidates_batch([dense], base=base, fit_thickness=fit_thickness,
+                                    tips=None if tip is None else [tip])[0]
 
 
 def initial_candidates_batch(denses, *, base: ShapeParams | None = None,
-                             fit_thickness: bool = True) -> list[tuple[ShapeParams, ShapeParams]]:
-    """:func:`initial_candidates` of several contours, the refinements solved together."""
+                             fit_thickness: bool = True,
+                             tips=None) -> list[tuple[ShapeParams, ShapeParams]]:
+    """:func:`initial_candidates` of several contours, the refinements solved together.
+    ``tips``: per contour whether it reaches the tip (default: :func:`tip_reached`)."""
     base = ShapeParams.default() if base is None else base
     t = float(base.rho) / float(base.V0)
-    chains = _grid_chains(denses, t)
+    if tips is None:
+        tips = [tip_reached(d) for d in denses]
+    chains = _grid_chains(denses, t, tips)
     pts = np.stack([_resample(d, 60) for d in denses])
     starts = np.broadcast_to(t * np.asarray(_THICKNESS_STARTS), (len(denses), 3))
     refined, t_fit = _refine_chains(chains, starts, pts, fit_thickness=fit_thickness)
@@ -265,7 +327,8 @@ def initial_candidates_batch(denses, *, base: ShapeParams | None = None,
 
 
 def initial_params(dense: np.ndarray, *, base: ShapeParams | None = None,
-                   refine: bool = True, fit_thickness: bool = True) -> ShapeParams:
+                   refine: bool = True, fit_thickness: bool = True,
+                   tip: bool | None = None) -> ShapeParams:
     """Initial :class:`ShapeParams` whose dorsal outline roughly follows ``dense`` (root -> tip).
 
     Parameters
@@ -281,6 +344,10 @@ def initial_params(dense: np.ndarray, *, base: ShapeParams | None = None,
         (least squares); False returns the grid-search pose.
     fit_thickness : bool
         Let the refinement move the thickness too (``V0``; else ``base.V0`` is kept).
+    tip : bool, optional
+        Whether the contour reaches the tip; default :func:`tip_reached`.  When it does not,
+        the chain's tip segment reaches past the contour's end.
     """
-    geometric, refined = initial_candidates(dense, base=base, fit_thickness=fit_thickness)
+    geometric, refined = initial_candidates(dense, base=base, fit_thickness=fit_thickness,
+                                            tip=tip)
     return refined if refine else geometric

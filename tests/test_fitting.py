@@ -81,6 +81,32 @@ def test_contour_in_another_frame_without_tip_and_uneven_spacing_fits_well():
     assert r.target_to_model_mm.max() < 0.5
 
 
+def _tracing_without_tip(seed):
+    """A noisy (0.3 mm) model contour of random params whose last 10-20 mm (the tip) are not
+    seen, rotated by up to 15 degrees, scaled by 0.85-1.15 and moved by up to 50 mm."""
+    rng = np.random.default_rng(seed)
+    c = data_synthetic.model_contour(data_synthetic.random_params(seed))
+    ang = math.radians(rng.uniform(-15.0, 15.0))
+    R = np.array([[math.cos(ang), -math.sin(ang)], [math.sin(ang), math.cos(ang)]])
+    c = rng.uniform(0.85, 1.15) * c @ R.T + rng.uniform(-50.0, 50.0, 2)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(c, axis=0), axis=1))])
+    c = c[s <= s[-1] - rng.uniform(10.0, 20.0)][::4]
+    return c + rng.normal(0.0, 0.3, c.shape)
+
+
+def test_tracings_without_the_tip_in_other_frames_fit_to_the_noise():
+    """Initial poses from noisy contours that stop short of the tip: the offset's normals come
+    from 6 mm chords (not the noisy spline's own), and the chain's tip segment reaches past the
+    contour's end.  With the spline's normals and the chain ending at the contour, these fits
+    ended in wrong minima at 0.45-1.94 mm (a thick blob, or the tip segment spent on the root)."""
+    results = fitting.fit_contours([_tracing_without_tip(k)
+                                    for k in (100, 107, 108, 114, 121, 122, 138, 156)])
+    for r in results:
+        assert r.converged, r.message
+        assert r.rms_mm < 0.4, r.rms_mm
+        assert r.target_to_model_mm.max() < 1.5
+
+
 def test_result_reports_two_sided_errors_and_uncertainty():
     c = _contour(jtongue.ShapeParams.default())
     r = fitting.fit_contour(c)
@@ -382,31 +408,51 @@ def test_noise_estimate_reads_the_measurement_noise():
     assert r.noise_mm < 1e-3 and r.starts == 1
 
 
-def test_a_fit_far_above_the_noise_is_solved_again_from_the_other_pose():
-    """Frame 41 of the vowel sequence: from the refined pose (the lower starting loss) the fit
-    ends in a wrong minimum 2 mm off; from the grid-search pose it reaches the noise.  The
-    automatic fit sees its RMS far above its own noise estimate, solves again from the other
-    pose and returns the better fit, single and in a batch alike.  (If the presets change, the
-    frame may no longer fall into the wrong minimum: the first assertion then says so.)"""
-    from fitting._contour import prepare_contour
-    from fitting._init import initial_candidates
+def test_a_fit_far_above_the_noise_is_solved_again_from_the_other_pose(monkeypatch):
+    """A fit whose starting pose (the lower starting loss of the two candidates) lies in a wrong
+    minimum sees its RMS far above its own noise estimate, solves again from the other pose and
+    returns the better fit, single and in a batch alike.
 
-    contours, _ = data_synthetic.vowel_sequence(64)
-    c = contours[41]
-    geometric, refined = initial_candidates(prepare_contour(c).dense)
-    first = fitting.fit_contour(c, init=refined)
-    other = fitting.fit_contour(c, init=geometric)
-    assert first.rms_mm > 3 * first.noise_mm, "frame 41 no longer ends in a wrong minimum"
+    The candidates are set here: the initial poses of :mod:`fitting._init` no longer start
+    these fits in a wrong minimum.  The wrong minimum is that of a thick blob with a collapsed
+    root segment (where the poses of earlier versions led on contours without the tip); the
+    other pose is the contour's own pose moved 8 mm, a higher starting loss than the wrong
+    minimum's, from which the fit reaches the noise."""
+    import fitting._fit as F
+
+    truth = data_synthetic.random_params(145)
+    c = data_synthetic.model_contour(truth)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(c, axis=0), axis=1))])
+    c = c[s <= s[-1] - 15.0][::4]  # no tip
+    c = c + np.random.default_rng(0).normal(0.0, 0.3, c.shape)
+    blob = truth.replace(x0=-40.0, y0=-8.0, l1=13.0, l2=24.0, l3=4.0, a1=-0.3, a2=1.1,
+                         a3=3.0, V0=0.05)
+    wrong = fitting.fit_contour(c, init=blob)
+    assert wrong.rms_mm > 1.8 * wrong.noise_mm  # a wrong minimum, well above the noise
+    pose = fitting.initial_pose(c)
+    far = pose.replace(x0=pose.x0 + 8.0)
+    other = fitting.fit_contour(c, init=far)
+    assert other.rms_mm < 1.2 * other.noise_mm
+    monkeypatch.setattr(F, "_candidates", lambda contour, free, tip="auto": (far, wrong.params))
+    monkeypatch.setattr(F, "initial_candidates_batch",
+                        lambda denses, **_: [(far, wrong.params)] * len(denses))
     r = fitting.fit_contour(c)
     assert r.starts == 2 and r.converged
-    assert r.rms_mm == pytest.approx(min(first.rms_mm, other.rms_mm), rel=1e-9)
-    assert r.rms_mm < 1.5 * r.noise_mm
+    assert r.rms_mm == pytest.approx(other.rms_mm, rel=1e-9)
+    assert r.initial_params.x0 == pytest.approx(far.x0)
+    batch = fitting.fit_contours([c, c + [1.0, 0.0]])
+    assert [b.starts for b in batch] == [2, 2]
+    assert batch[0].rms_mm == pytest.approx(r.rms_mm, rel=1e-6)
+
+
+def test_restarts_are_the_exception():
+    """Frames of the vowel sequence: every fit ends near its noise, nearly all from the first
+    pose (once 2.03 mm at a noise of 0.39 mm, before the restarts)."""
+    contours, _ = data_synthetic.vowel_sequence(64)
     batch = fitting.fit_contours(contours[30:46])
-    assert batch[11].starts == 2
-    assert batch[11].rms_mm == pytest.approx(r.rms_mm, rel=1e-6)
-    for b in batch:  # every fit of the slice ends at most 1.9x its noise (once 2.03 mm / 0.39)
+    for b in batch:
         assert b.converged and b.rms_mm < 1.9 * b.noise_mm, (b.rms_mm, b.noise_mm)
-    assert sum(b.starts == 1 for b in batch) >= 12  # restarts are the exception
+    assert sum(b.starts == 1 for b in batch) >= 12
 
 
 def test_a_batch_with_slow_and_fast_fits_gives_each_its_own_result():
