@@ -136,8 +136,14 @@ class FitResult:
         misfit, so a fit whose ``rms_mm`` is well above ``noise_mm`` misses the contour's
         shape, not just its noise.
     starts : int
-        Starting poses solved: 2 when the fit from the first one ended well above the noise
-        and the other initial pose was tried too (the better fit is returned).
+        Solves behind the result: 2 when the fit from the first pose ended well above the
+        noise and the other initial pose was tried too (the better fit is returned), one more
+        when the tip hypothesis was tried the other way as well (``tip="auto"``).
+    tip_visible : bool
+        Whether the fit took the contour to reach the tip (the model's tip ends where the
+        contour ends) or not (model points past the anterior end are not pulled on).  With
+        ``tip="auto"`` a fit that assumed a visible tip and ended well above the noise is
+        solved again without it (see :data:`TIP_SWITCH_FACTOR`).
     """
 
     params: ShapeParams
@@ -158,6 +164,7 @@ class FitResult:
     target_mm: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 2)))
     noise_mm: float = math.nan
     starts: int = 1
+    tip_visible: bool = True
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (what ``jtongue fit --json`` prints)."""
@@ -170,6 +177,7 @@ class FitResult:
             "seconds": self.seconds,
             "noise_mm": self.noise_mm if math.isfinite(self.noise_mm) else None,
             "starts": self.starts,
+            "tip_visible": self.tip_visible,
             "free": list(self.free),
             "params": self.params.to_dict(),
             "std": {k: (v if math.isfinite(v) else None) for k, v in self.std.items()},
@@ -780,7 +788,7 @@ def _check_free(free) -> tuple[str, ...]:
     return tuple(k for k in FIELDS if k in free)  # canonical order: one compile per set
 
 
-def _finish(contour, init, spec, free, out, seconds) -> FitResult:
+def _finish(contour, init, spec, free, out, seconds, tip_visible: bool = True) -> FitResult:
     vec, u, outline, d_t, d_m, inside, ray_res, proj_res, J, result, steps, ok, start = (
         np.asarray(x) for x in out)
     if not np.array_equal(start, host_vector(init)):  # the fit started from the other pose
@@ -836,7 +844,7 @@ def _finish(contour, init, spec, free, out, seconds) -> FitResult:
         model_to_target_mm=d_m_in, converged=converged, result=code, message=message,
         steps=int(steps), seconds=seconds, free=free, singular_values=sv, std=std,
         model_contour_mm=outline[keep], initial_params=init, target_mm=contour.points,
-        noise_mm=noise if math.isfinite(noise) else math.nan,
+        noise_mm=noise if math.isfinite(noise) else math.nan, tip_visible=bool(tip_visible),
     )
 
 
@@ -847,9 +855,9 @@ RESTART_FACTOR = 1.5
 RESTART_FLOOR_MM = 0.05
 
 
-def _needs_restart(r: FitResult) -> bool:
+def _needs_restart(r: FitResult, factor: float = RESTART_FACTOR) -> bool:
     noise = r.noise_mm if math.isfinite(r.noise_mm) else 0.0
-    return not r.converged or r.rms_mm > max(RESTART_FACTOR * noise, RESTART_FLOOR_MM)
+    return not r.converged or r.rms_mm > max(factor * noise, RESTART_FLOOR_MM)
 
 
 def _other_pose(r: FitResult, alt: ShapeParams, ref: ShapeParams) -> ShapeParams | None:
@@ -866,6 +874,29 @@ def _better(a: FitResult, b: FitResult) -> FitResult:
     best = a if (a.converged, -a.rms_mm) >= (b.converged, -b.rms_mm) else b
     best.starts = a.starts + b.starts
     best.seconds = a.seconds + b.seconds
+    return best
+
+
+#: With ``tip="auto"``, a fit that took the contour to reach the tip and ends above this many
+#: times its noise estimate (a good fit ends at 0.8-1.0 times) is solved again as a contour
+#: without the tip: a contour cut where the blade already curls down reads as reaching the
+#: tip, and the fit then closes the model's tip at the cut.
+TIP_RETRY_FACTOR = 1.2
+#: The fit without the tip is then solved once more with the tip held, from its own result (it
+#: may only have found the way out of a wrong minimum); the fit without the tip is kept when it
+#: reaches the noise (below the restart threshold of :func:`_needs_restart`) and its two-sided
+#: RMS is at least this factor lower than the better fit with the tip held.
+TIP_SWITCH_FACTOR = 1.25
+
+
+def _tip_choice(seen: FitResult, hidden: FitResult) -> FitResult:
+    """The fit with a visible tip, or the one without when it explains the contour clearly
+    better (see :data:`TIP_SWITCH_FACTOR`), with the solves of both counted."""
+    switch = (hidden.converged and not _needs_restart(hidden)
+              and TIP_SWITCH_FACTOR * hidden.rms_mm < seen.rms_mm)
+    best = hidden if switch else seen
+    best.starts = seen.starts + hidden.starts
+    best.seconds = seen.seconds + hidden.seconds
     return best
 
 
@@ -932,7 +963,10 @@ def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
         Without ``init`` there are two candidate poses (grid search and its refinement); the
         fit starts from the one with the lower loss and, when it ends above
         :data:`RESTART_FACTOR` times its own noise estimate (or does not converge), is solved
-        again from the other; the better of the two is returned (``starts == 2``).
+        again from the other; the better of the two is returned (``starts == 2``).  With
+        ``tip="auto"``, a fit that took the tip as visible and ends above
+        :data:`TIP_RETRY_FACTOR` times its noise is also solved as a contour without the tip
+        (see :data:`TIP_SWITCH_FACTOR`); ``tip_visible`` says which the result holds.
 
     Raises
     ------
@@ -945,26 +979,44 @@ def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
     _check_max_steps(max_steps)
     free = _check_free(free)
     contour = prepare_contour(contour_mm, name=name)
+    seen = _tip_visible(contour, tip)
+    given = init
     alt = None
     if init is None:
-        alt, init = _candidates(contour, free, tip)
+        alt, init = _candidates(contour, free, "visible" if seen else "missing")
     else:
         init.validate()
     spec = _spec(free, is_symmetric(init), palate is not None)
-    prob = _problem(contour, init, spec, palate, _bucket(len(contour.points)),
-                    _bucket(len(fit_polyline(contour)[1])), tip, prior_weight, alt)
-    def solve(prob, init):
+    n_target, n_dense = _bucket(len(contour.points)), _bucket(len(fit_polyline(contour)[1]))
+
+    def solve(init, alt, tip_mode):
+        prob = _problem(contour, init, spec, palate, n_target, n_dense, tip_mode,
+                        prior_weight, alt)
         t0 = time.perf_counter()
         out = _run("one", spec, prob, solver, max_steps)
         jax.block_until_ready(out)
-        return _finish(contour, init, spec, free, out, time.perf_counter() - t0)
+        return _finish(contour, init, spec, free, out, time.perf_counter() - t0,
+                       tip_mode == "visible")
 
-    result = solve(prob, init)
-    other = _other_pose(result, alt, init) if alt is not None else None
-    if other is not None and _needs_restart(result):
-        again = _problem(contour, other, spec, palate, prob.target.shape[0],
-                         prob.dense.shape[0], tip, prior_weight)
-        result = _better(result, solve(again, other))
+    def solve_auto(init, alt, tip_mode):
+        # from the lower-loss candidate, and again from the other if that ends above the noise
+        result = solve(init, alt, tip_mode)
+        other = _other_pose(result, alt, init) if alt is not None else None
+        if other is not None and _needs_restart(result):
+            result = _better(result, solve(other, None, tip_mode))
+        return result
+
+    result = solve_auto(init, alt, "visible" if seen else "missing")
+    if tip == "auto" and seen and _needs_restart(result, TIP_RETRY_FACTOR):
+        # the contour may stop where the blade already curls down: try it without the tip
+        if given is None:
+            h_alt, h_init = _candidates(contour, free, "missing")
+        else:
+            h_alt, h_init = None, given
+        hidden = solve_auto(h_init, h_alt, "missing")
+        if hidden.converged:  # the tip held again, from the fit without it
+            result = _better(result, solve(hidden.params, None, "visible"))
+        result = _tip_choice(result, hidden)
     return result
 
 
@@ -1039,34 +1091,46 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
     # XLA's CPU host devices were seen to stall when running these programs concurrently
     # (jax 0.10), so there each device's share is finished before the next one is started.
     serial = n_dev > 1 and jax.default_backend() == "cpu"
-    inits: list = [None] * n
-    alts: list = [None] * n
-    results: list = [None] * n
+    seen = [_tip_visible(c, tip) for c in contours]
+    # per pass (False: as the contours read, True: the retry without the tip) the candidate
+    # poses, the pose the fit started from and the results
+    inits = {False: [None] * n, True: [None] * n}
+    alts = {False: [None] * n, True: [None] * n}
+    results = {False: [None] * n, True: [None] * n}
 
-    def dispatch(idx, forced=None):
+    def dispatch(idx, forced=None, hidden=False):
         """Start solving contours ``idx`` (at most one chunk); ``forced``: their starting
-        poses (a restart), else the automatic candidates or ``init``."""
+        poses (a restart), else the automatic candidates or ``init``; ``hidden``: solved as
+        contours without the tip (the retry of ``tip="auto"``)."""
         chunk = []
+        mode = ["missing" if hidden or not seen[i] else "visible" for i in idx]
+        starts = {}
         if forced is None and init is None:  # the chunk's pose refinements solved together
             cands = initial_candidates_batch([contours[i].dense for i in idx],
                                              fit_thickness=_fits_thickness(free),
-                                             tips=[_tip_visible(contours[i], tip) for i in idx])
-            for i, (alt, ref) in zip(idx, cands, strict=True):
-                alts[i], inits[i] = alt, ref
+                                             tips=[m == "visible" for m in mode])
+            starts = dict(zip(idx, cands, strict=True))
+            for i, (alt, ref) in starts.items():
+                alts[hidden][i], inits[hidden][i] = alt, ref
+        poses = []
         for k, i in enumerate(idx):
             if forced is not None:
-                chunk.append(_problem(contours[i], forced[k], spec, palate, nt, nd, tip))
-                continue
+                pose, alt = forced[k], None
+            elif init is not None:
+                pose, alt = init, None
+            else:
+                alt, pose = starts[i]
             if init is not None:
-                inits[i] = init
-            chunk.append(_problem(contours[i], inits[i], spec, palate, nt, nd, tip,
-                                  alt=alts[i]))
+                inits[hidden][i] = init
+            poses.append(pose)
+            chunk.append(_problem(contours[i], pose, spec, palate, nt, nd, mode[k], alt=alt))
         if queued:
             q = next(k for k in QUEUE_SIZES if k >= len(chunk))
             chunk = chunk + [chunk[-1]] * (q - len(chunk))  # padding, never solved
             stacked = jax.tree_util.tree_map(lambda *xs: np.stack(xs), *chunk)
             job = (stacked, np.asarray(len(idx)), np.asarray(max_steps))
-            return idx, [_run("queue", spec, job, solver, None)], forced  # asynchronous
+            parts = [_run("queue", spec, job, solver, None)]  # asynchronous
+            return idx, parts, (forced, hidden, poses, mode)
         chunk = chunk + [chunk[-1]] * (size - len(chunk))  # padding lanes repeat a real one
         parts = []
         for d, dev in enumerate(jax.devices()):
@@ -1078,19 +1142,20 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
             if serial:
                 jax.block_until_ready(part)
             parts.append(part)
-        return idx, parts, forced
+        return idx, parts, (forced, hidden, poses, mode)
 
-    def collect(idx, parts, forced):
+    def collect(idx, parts, how):
+        forced, hidden, poses, mode = how
         out = [np.concatenate([np.asarray(p[k]) for p in parts]) for k in range(len(parts[0]))]
         for lane, i in enumerate(idx):
             one = tuple(x[lane] for x in out)
+            r = _finish(contours[i], poses[lane], spec, free, one, 0.0, mode[lane] == "visible")
             if forced is None:
-                results[i] = _finish(contours[i], inits[i], spec, free, one, 0.0)
-                if bar is not None:
+                results[hidden][i] = r
+                if bar is not None and not hidden:
                     bar.update(1)
             else:
-                again = _finish(contours[i], forced[lane], spec, free, one, 0.0)
-                results[i] = _better(results[i], again)
+                results[hidden][i] = _better(results[hidden][i], r)
 
     def run_all(jobs):
         # Pipelined: the next chunk's initial poses and problems are built, and the previous
@@ -1104,18 +1169,35 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
         if pending is not None:
             collect(*pending)
 
+    def solve_all(todo, hidden=False):
+        run_all((todo[s:s + size], None, hidden) for s in range(0, len(todo), size))
+        # Fits from the automatic pose that ended well above the noise: solved again from the
+        # other candidate pose, keeping the better.
+        again = []
+        if init is None:
+            for i in todo:
+                r = results[hidden][i]
+                other = _other_pose(r, alts[hidden][i], inits[hidden][i])
+                if other is not None and _needs_restart(r):
+                    again.append((i, other))
+        run_all(([i for i, _ in again[s:s + size]], [p for _, p in again[s:s + size]], hidden)
+                for s in range(0, len(again), size))
+
     t0 = time.perf_counter()
-    run_all((list(range(s, min(s + size, n))), None) for s in range(0, n, size))
-    # Fits from the automatic pose that ended well above the noise: solved again from the
-    # other candidate pose, keeping the better.
-    again = []
-    if init is None:
-        for i in range(n):
-            other = _other_pose(results[i], alts[i], inits[i])
-            if other is not None and _needs_restart(results[i]):
-                again.append((i, other))
-    run_all(([i for i, _ in again[s:s + size]], [p for _, p in again[s:s + size]])
-            for s in range(0, len(again), size))
+    solve_all(list(range(n)))
+    if tip == "auto":
+        # Fits that took the contour to reach the tip and still end above the noise: solved
+        # again as contours without the tip (the contour may stop where the blade curls down).
+        retry = [i for i in range(n)
+                 if seen[i] and _needs_restart(results[False][i], TIP_RETRY_FACTOR)]
+        solve_all(retry, hidden=True)
+        # the tip held again, from the fits without it
+        held = [i for i in retry if results[True][i].converged]
+        run_all((held[s:s + size], [results[True][i].params for i in held[s:s + size]])
+                for s in range(0, len(held), size))
+        for i in retry:
+            results[False][i] = _tip_choice(results[False][i], results[True][i])
+    results = results[False]
     seconds = (time.perf_counter() - t0) / n
     for r in results:
         r.seconds = seconds

@@ -52,6 +52,7 @@ def test_noisy_contours_recover_parameters_within_reported_uncertainty():
     for truth, r in zip(truths, results, strict=True):
         assert r.converged, r.message
         assert 0.2 < r.rms_mm < 0.45  # the noise level, two-sided
+        assert r.tip_visible  # whole contours: the model's tip ends where they end
         t, f = truth.to_dict(), r.params.to_dict()
         for k in DEFAULT_FREE:
             total += 1
@@ -105,6 +106,28 @@ def test_tracings_without_the_tip_in_other_frames_fit_to_the_noise():
         assert r.converged, r.message
         assert r.rms_mm < 0.4, r.rms_mm
         assert r.target_to_model_mm.max() < 1.5
+
+
+def test_a_contour_cut_where_the_blade_curls_down_is_fitted_without_the_tip():
+    """These tracings stop 10-20 mm before the tip, where the blade already turns down, so their
+    end reads as the tip.  Held there, the model's tip closes at the cut (0.69 and 0.73 mm);
+    ``tip="auto"`` sees the fit end far above its noise, solves it again as a contour without
+    the tip and keeps that fit, single and in a batch alike."""
+    from fitting._contour import prepare_contour
+    from fitting._fit import tip_is_visible
+
+    contours = [_tracing_without_tip(k) for k in (109, 132)]
+    batch = fitting.fit_contours(contours)
+    for c, b in zip(contours, batch, strict=True):
+        assert tip_is_visible(prepare_contour(c))  # the end reads as the tip
+        held = fitting.fit_contour(c, tip="visible")
+        assert held.tip_visible and held.rms_mm > 1.5 * held.noise_mm
+        r = fitting.fit_contour(c)
+        assert r.converged and not r.tip_visible and r.starts >= 2
+        assert r.rms_mm < 0.35 and r.rms_mm < 1.2 * r.noise_mm
+        assert r.rms_mm == pytest.approx(fitting.fit_contour(c, tip="missing").rms_mm, rel=1e-9)
+        assert b.rms_mm == pytest.approx(r.rms_mm, rel=1e-6) and not b.tip_visible
+        assert r.to_dict()["tip_visible"] is False
 
 
 def test_result_reports_two_sided_errors_and_uncertainty():
@@ -381,8 +404,12 @@ def test_thick_tongues_fit_to_the_noise_from_their_own_geometry():
         assert abs(float(refined.rho / refined.V0) - t_true) < 0.25 * t_true, name  # 10 mm: 41 %
         r = fitting.fit_contour(c)
         assert r.converged, (name, r.message)
-        assert any(np.array_equal(host_vector(r.initial_params), host_vector(p))
-                   for p in (geometric, refined))
+        if r.starts <= 2:  # from one of the two poses (a restart from the other one included)
+            assert any(np.array_equal(host_vector(r.initial_params), host_vector(p))
+                       for p in (geometric, refined))
+        elif not r.tip_visible:  # tried without the tip too, and kept that fit
+            assert any(np.array_equal(host_vector(r.initial_params), host_vector(p))
+                       for p in initial_candidates(dense, tip=False))
         best = fitting.fit_contour(c, init=truth)
         at_truth += r.rms_mm < best.rms_mm + 0.02
         steps.append(r.steps)
