@@ -35,10 +35,10 @@ def cmd_fit(args: argparse.Namespace) -> int:
         palate = Palate.default() if args.palate else None
         if list(frames) == [None]:
             results = {None: fit_contour(frames[None], free=args.free, palate=palate,
-                                         solver=args.solver, name=args.contour)}
+                                         solver=args.solver, tip=args.tip, name=args.contour)}
         else:
             fits = fit_contours(list(frames.values()), free=args.free, palate=palate,
-                                solver=args.solver, progress=not args.json)
+                                solver=args.solver, tip=args.tip, progress=not args.json)
             results = dict(zip(frames, fits, strict=True))
     for w in caught:
         print(f"jtongue fit: warning: {w.message}", file=sys.stderr)
@@ -66,8 +66,9 @@ def cmd_fit(args: argparse.Namespace) -> int:
             label = "" if k is None else f"frame {k}: "
             state = "converged" if r.converged else f"NOT converged ({r.message})"
             noise = f", noise ~{r.noise_mm:.3f} mm" if math.isfinite(r.noise_mm) else ""
+            tip = "" if r.tip_visible else ", tip not in the contour"
             print(f"{label}two-sided RMS {r.rms_mm:.3f} mm, max {r.max_mm:.3f} mm{noise}, "
-                  f"{r.steps} steps, {state}")
+                  f"{r.steps} steps{tip}, {state}")
     return 0 if all(r.converged for r in results.values()) else 1
 
 
@@ -109,6 +110,9 @@ def register(sub) -> None:
     p.add_argument("--palate", action="store_true",
                    help="keep the outline inside the default palate (contour in its frame)")
     p.add_argument("--curve", type=int, help="which curve of an overlay image (1-7)")
+    p.add_argument("--tip", default="auto", choices=["auto", "visible", "missing"],
+                   help="whether the contour reaches the tip (default: read from its end, "
+                        "and tried the other way when the fit ends well above the noise)")
     p.set_defaults(func=cmd_fit)
     q = sub.add_parser("presets", help="build or list the vowel presets")
     q.add_argument("action", choices=["build", "list"])

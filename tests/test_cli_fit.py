@@ -39,6 +39,20 @@ def test_fit_command_fits_a_sequence_with_a_frame_column(tmp_path, capsys, conto
     np.testing.assert_allclose(np.diff(x0), 1.0, atol=0.01)
 
 
+def test_fit_command_takes_the_tip_mode_and_says_when_the_tip_is_not_in_the_contour(
+        tmp_path, capsys, contour_csv):
+    c = np.loadtxt(contour_csv, delimiter=",", skiprows=1)
+    path = tmp_path / "no_tip.csv"
+    np.savetxt(path, c[:-5], delimiter=",", header="x_mm,y_mm", comments="")
+    assert main(["fit", str(path), "--tip", "missing"]) == 0
+    assert "tip not in the contour" in capsys.readouterr().out
+    assert main(["fit", str(contour_csv), "--tip", "visible", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["tip_visible"] is True
+    with pytest.raises(SystemExit) as e:
+        main(["fit", str(contour_csv), "--tip", "sometimes"])
+    assert e.value.code == 2
+
+
 @pytest.mark.parametrize(
     "content, message",
     [("x,y\n1,2\n", "x_mm,y_mm"), ("x_mm,y_mm\n1,2\n3,4\n", "at least 10"),
