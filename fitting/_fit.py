@@ -884,16 +884,16 @@ def _better(a: FitResult, b: FitResult) -> FitResult:
 TIP_RETRY_FACTOR = 1.2
 #: The fit without the tip is then solved once more with the tip held, from its own result (it
 #: may only have found the way out of a wrong minimum); the fit without the tip is kept when it
-#: reaches the noise (below the restart threshold of :func:`_needs_restart`) and its two-sided
-#: RMS is at least this factor lower than the better fit with the tip held.
+#: converged and its two-sided RMS is at least this factor lower than the better fit with the
+#: tip held.  (Not only when it reaches the noise: a drawn outline is all but noiseless, and its
+#: misfit is the model's.)
 TIP_SWITCH_FACTOR = 1.25
 
 
 def _tip_choice(seen: FitResult, hidden: FitResult) -> FitResult:
     """The fit with a visible tip, or the one without when it explains the contour clearly
     better (see :data:`TIP_SWITCH_FACTOR`), with the solves of both counted."""
-    switch = (hidden.converged and not _needs_restart(hidden)
-              and TIP_SWITCH_FACTOR * hidden.rms_mm < seen.rms_mm)
+    switch = hidden.converged and TIP_SWITCH_FACTOR * hidden.rms_mm < seen.rms_mm
     best = hidden if switch else seen
     best.starts = seen.starts + hidden.starts
     best.seconds = seen.seconds + hidden.seconds

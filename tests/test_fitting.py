@@ -130,6 +130,20 @@ def test_a_contour_cut_where_the_blade_curls_down_is_fitted_without_the_tip():
         assert r.to_dict()["tip_visible"] is False
 
 
+def test_drawn_outlines_follow_the_drawing_past_an_ambiguous_tip():
+    """The clean figure-4 drawing of UW (digitised, all but noiseless): with its tip held at the
+    drawn end the fit ends at 0.72 mm; read as a contour without the tip it follows the drawing
+    (0.18 mm), so ``tip="auto"`` keeps that reading."""
+    from data_synthetic import digitize
+    from data_synthetic.dataset import dataset_path
+
+    c = digitize(dataset_path("clean") / "UW.png")
+    r = fitting.fit_contour(c)
+    assert r.converged and not r.tip_visible
+    assert r.rms_mm < 0.25
+    assert fitting.fit_contour(c, tip="visible").rms_mm > 1.25 * r.rms_mm
+
+
 def test_result_reports_two_sided_errors_and_uncertainty():
     c = _contour(jtongue.ShapeParams.default())
     r = fitting.fit_contour(c)
