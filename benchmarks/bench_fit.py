@@ -6,12 +6,15 @@
   two-sided residuals computed with the plain NumPy reference model, from the same start;
 * ``fit_contours`` on a batch of 64 contours (warm), contours per second;
 * ``fit_contours`` on a 64-frame vowel sequence (the presets interpolated, 0.3 mm noise): how
-  a realistic batch runs, with fits of very different lengths (median 9 steps, slowest 48).
+  a realistic batch runs, with fits of very different lengths (median 9 steps, slowest 48);
+* both batches again with ``workers=os.cpu_count()`` (worker processes), and the first such
+  call, which starts the workers.
 Ratios are against the SciPy baseline measured in the same run.
 """
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import time
@@ -184,6 +187,14 @@ def main() -> None:
     seq = data_synthetic.vowel_sequence(64)[0]
     seq_results = fitting.fit_contours(seq)
     t_seq = timeit(lambda: fitting.fit_contours(seq), repeat=3)
+    # the same batches in worker processes, one per core (the first call starts them)
+    n_workers = os.cpu_count() or 1
+    t0 = time.perf_counter()
+    fitting.fit_contours(batch, workers=n_workers)
+    t_start = time.perf_counter() - t0
+    t_batch_w = timeit(lambda: fitting.fit_contours(batch, workers=n_workers), repeat=5)
+    t_seq_w = timeit(lambda: fitting.fit_contours(seq, workers=n_workers), repeat=3)
+    fitting.close_workers()
     seq_steps = np.array([r.steps for r in seq_results])
     seq_rms = np.array([r.rms_mm for r in seq_results])
     n_conv = sum(r.converged for r in seq_results)
@@ -201,6 +212,12 @@ def main() -> None:
         ("fit_contours, 64-frame vowel sequence, warm", f"{t_seq:.2f} s",
          f"{64 / t_seq:.0f} contours/s",
          f"steps {np.median(seq_steps):.0f}/{seq_steps.max()}", ""),
+        (f"fit_contours, workers={n_workers}: first call (starts them), 64 contours",
+         f"{t_start:.2f} s", "", "", ""),
+        (f"fit_contours, 64 contours, warm, workers={n_workers}", f"{t_batch_w:.2f} s",
+         f"{64 / t_batch_w:.0f} contours/s", "", ""),
+        (f"fit_contours, 64-frame vowel sequence, warm, workers={n_workers}",
+         f"{t_seq_w:.2f} s", f"{64 / t_seq_w:.0f} contours/s", "", ""),
     ]
     print(f"one contour of {len(contour)} points, {len(DEFAULT_FREE)} free fields; "
           "ratios vs scipy")

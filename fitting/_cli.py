@@ -20,6 +20,16 @@ def _check_out(path: str | None, suffixes: tuple[str, ...], what: str) -> None:
         raise ValueError(f"cannot write {path}: {what} must end in {' or '.join(suffixes)}")
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return value
+
+
 def cmd_fit(args: argparse.Namespace) -> int:
     _check_out(args.out, (".json",), "the params file")
     _check_out(args.plot, (".png",), "the plot")
@@ -38,7 +48,8 @@ def cmd_fit(args: argparse.Namespace) -> int:
                                          solver=args.solver, tip=args.tip, name=args.contour)}
         else:
             fits = fit_contours(list(frames.values()), free=args.free, palate=palate,
-                                solver=args.solver, tip=args.tip, progress=not args.json)
+                                solver=args.solver, tip=args.tip, progress=not args.json,
+                                workers=args.workers)
             results = dict(zip(frames, fits, strict=True))
     for w in caught:
         print(f"jtongue fit: warning: {w.message}", file=sys.stderr)
@@ -113,6 +124,9 @@ def register(sub) -> None:
     p.add_argument("--tip", default="auto", choices=["auto", "visible", "missing"],
                    help="whether the contour reaches the tip (default: read from its end, "
                         "and tried the other way when the fit ends well above the noise)")
+    p.add_argument("--workers", type=_positive_int, default=1, metavar="N",
+                   help="fit a sequence in N CPU processes (default 1; one per core is the "
+                        "fastest for long sequences)")
     p.set_defaults(func=cmd_fit)
     q = sub.add_parser("presets", help="build or list the vowel presets")
     q.add_argument("action", choices=["build", "list"])

@@ -156,8 +156,8 @@ def prepare_contour(contour_mm, *, name: str = "contour") -> Contour:
         P = P[np.concatenate([[True], step > 0])]
     if len(P) < MIN_POINTS:
         raise ValueError(f"{name}: needs at least {MIN_POINTS} distinct points, got {len(P)}")
-    _, first = np.unique(P, axis=0, return_index=True)
-    if len(first) != len(P):
+    order = np.lexsort((P[:, 1], P[:, 0]))
+    if np.any(np.all(P[order[1:]] == P[order[:-1]], axis=1)):
         raise ValueError(f"{name}: a point occurs twice along the contour; points must be "
                          "ordered from one end to the other without revisiting")
     cross = _segments_intersect(P)

@@ -35,7 +35,7 @@ import optimistix as optx
 
 from jtongue.field import field_and_gradient_from_skeleton, field_from_skeleton_compact
 from jtongue.palate import Palate
-from jtongue.params import FIELDS, POSITIVE_FIELDS, ShapeParams
+from jtongue.params import FIELDS, POSITIVE_FIELDS, ShapeParams, host_params, host_vector
 from jtongue.skeleton import skeleton
 from jtongue.topology import DEFAULT_TOPOLOGY, MIDSAGITTAL_TOPOLOGY, Topology
 
@@ -262,12 +262,6 @@ def _vector(spec: _Spec, prob: _Problem, u: jnp.ndarray) -> jnp.ndarray:
     z = prob.z0 + jnp.asarray(spec.scale) * u
     vals = jnp.where(jnp.asarray(spec.is_log), jnp.exp(z), z)
     return prob.base.at[jnp.asarray(spec.free_idx)].set(vals)
-
-
-def host_vector(params: ShapeParams) -> np.ndarray:
-    """The flat parameter vector as a NumPy array (no device round trip)."""
-    # the pytree leaves are the fields in FIELDS order (equinox's attribute access is slow)
-    return np.array([float(np.asarray(v)) for v in jax.tree_util.tree_leaves(params)])
 
 
 def _palate_vector(palate: Palate | None) -> np.ndarray:
@@ -705,9 +699,10 @@ def tip_is_visible(contour: Contour) -> bool:
 
 def _problem(contour: Contour, init: ShapeParams, spec: _Spec, palate: Palate | None,
              n_target: int, n_dense: int, tip: str = "auto",
-             prior_weight: float = PRIOR_WEIGHT, alt: ShapeParams | None = None) -> _Problem:
+             prior_weight: float = PRIOR_WEIGHT, alt: ShapeParams | None = None,
+             polyline: tuple[np.ndarray, np.ndarray] | None = None) -> _Problem:
     T = contour.points
-    C, D = fit_polyline(contour)
+    C, D = fit_polyline(contour) if polyline is None else polyline
     n_ext = len(D) - len(C)
     target = np.zeros((n_target, 2))
     target[: len(T)] = T
@@ -735,7 +730,7 @@ def _problem(contour: Contour, init: ShapeParams, spec: _Spec, palate: Palate | 
         base=vec.astype(f64),
         z0=_transform(spec, vec).astype(f64),
         base_alt=vec_alt.astype(f64), z0_alt=_transform(spec, vec_alt).astype(f64),
-        z_neutral=_transform(spec, _NEUTRAL_VECTOR).astype(f64),
+        z_neutral=_neutral_z(spec),
         target=target, target_w=tw, dense=dense, dense_mask=dmask, ends=ends.astype(f64),
         end_segments=end_segments.astype(f64),
         tip_free=np.asarray(0.0 if _tip_visible(contour, tip) else 1.0, f64),
@@ -746,6 +741,14 @@ def _problem(contour: Contour, init: ShapeParams, spec: _Spec, palate: Palate | 
 
 #: The neutral tongue's parameter vector (the prior's centre).
 _NEUTRAL_VECTOR = host_vector(ShapeParams.default())
+
+
+@functools.lru_cache(maxsize=64)
+def _neutral_z(spec: _Spec) -> np.ndarray:
+    """The prior's centre in the solver variables of ``spec`` (read-only)."""
+    z = _transform(spec, _NEUTRAL_VECTOR).astype(np.float64)
+    z.flags.writeable = False
+    return z
 _PROBLEM_FIELDS = tuple(f.name for f in dataclasses.fields(_Problem))
 _PROBLEM_TREEDEF = jax.tree_util.tree_structure(
     _Problem(**{k: np.zeros(0) for k in _PROBLEM_FIELDS}))
@@ -792,7 +795,7 @@ def _finish(contour, init, spec, free, out, seconds, tip_visible: bool = True) -
     vec, u, outline, d_t, d_m, inside, ray_res, proj_res, J, result, steps, ok, start = (
         np.asarray(x) for x in out)
     if not np.array_equal(start, host_vector(init)):  # the fit started from the other pose
-        init = ShapeParams.from_dict(dict(zip(FIELDS, start, strict=True)), validate=False)
+        init = host_params(start, validate=False)
     n = len(contour.points)
     noise = float(np.sqrt(np.sum(np.diff(d_t[:n]) ** 2) / (2 * (n - 1))))
     d_t = np.abs(d_t[:n])
@@ -802,7 +805,7 @@ def _finish(contour, init, spec, free, out, seconds, tip_visible: bool = True) -
     finite = bool(ok) and np.all(np.isfinite(vec)) and np.all(np.isfinite(both))
     if not finite:
         vec = host_vector(init)
-    params = ShapeParams.from_dict(dict(zip(FIELDS, vec, strict=True)), validate=False)
+    params = host_params(vec, validate=False)
     rms = float(np.sqrt(np.mean(both ** 2))) if finite else float("inf")
     mx = float(both.max()) if finite else float("inf")
     J = J[:n]
@@ -1022,8 +1025,8 @@ def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
 
 def fit_contours(batch, init: ShapeParams | None = None, free=None,
                  palate: Palate | None = None, solver: str = "levenberg-marquardt", *,
-                 tip: str = "auto", max_steps: int = 256,
-                 progress: bool = False) -> list[FitResult]:
+                 tip: str = "auto", max_steps: int = 256, progress: bool = False,
+                 workers: int = 1) -> list[FitResult]:
     """Fit many contours at once (an ultrasound sequence) with ``jax.vmap``.
 
     Parameters
@@ -1034,14 +1037,25 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
         As :func:`fit_contour`; ``init`` applies to every contour when given.
     progress : bool
         Show a progress bar while the batch is prepared and solved.
+    workers : int
+        Number of CPU processes that solve the batch (default 1: this process).  With more,
+        the batch is split into contiguous shares that worker processes fit, each with one
+        XLA thread, and the results are gathered in order; they equal those of one process to
+        rounding.  A fit program gains little from a second core, so one worker per core is
+        the fastest setting for long batches (on 2 cores: 1.3x one process on 64 contours,
+        docs/fitting.md).  The workers are started on first use (a few seconds: each imports
+        JAX and loads the compiled programs from the persistent cache), kept for later calls
+        and stopped when this process exits or :func:`close_workers` is called.  They always
+        run on the CPU.
 
     Returns
     -------
     list of FitResult
         One per contour, in order.  ``seconds`` is the batch's wall time (initial poses,
-        solves and results) divided evenly.  Without ``init``, a fit that ends well above its
-        noise estimate is solved again from the other candidate pose, as in
-        :func:`fit_contour`; those restarts run as extra chunks after the batch.
+        solves and results) divided evenly.  Every contour takes the stages of
+        :func:`fit_contour` (a restart from the other candidate pose, the retry without the
+        tip); the batch solves them in rounds, each round the next stages of every contour
+        that has any.
 
     Notes
     -----
@@ -1059,17 +1073,42 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
     if solver not in SOLVERS:
         raise ValueError(f"unknown solver {solver!r}; use one of {', '.join(SOLVERS)}")
     _check_max_steps(max_steps)
+    if tip not in TIP_MODES:
+        raise ValueError(f"tip must be one of {TIP_MODES}, got {tip!r}")
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
     batch = list(batch)
     if not batch:
         raise ValueError("batch: no contours given")
     free = _check_free(free)
-    contours = [prepare_contour(c, name=f"contour {i}") for i, c in enumerate(batch)]
     if init is not None:
         init.validate()
+    options = dict(init=init, free=free, palate=palate, solver=solver, tip=tip,
+                   max_steps=max_steps)
+    t0 = time.perf_counter()
+    if workers > 1:
+        from ._workers import fit_in_workers
+
+        results = fit_in_workers(batch, int(workers), options, progress)
+    else:
+        results = _fit_contours(batch, 0, progress=progress, **options)
+    seconds = (time.perf_counter() - t0) / len(batch)
+    for r in results:
+        r.seconds = seconds
+    return results
+
+
+def _fit_contours(batch: list, first: int, init: ShapeParams | None, free: tuple[str, ...],
+                  palate: Palate | None, solver: str, tip: str, max_steps: int,
+                  progress: bool = False) -> list[FitResult]:
+    """:func:`fit_contours` in this process on checked options; ``batch[k]`` is called
+    contour ``first + k`` in messages (a worker's share)."""
+    contours = [prepare_contour(c, name=f"contour {first + i}") for i, c in enumerate(batch)]
     # initial poses from the contours keep the default (symmetric) lateral fields
     spec = _spec(free, init is None or is_symmetric(init), palate is not None)
     nt = _bucket(max(len(c.points) for c in contours))
-    nd = _bucket(max(len(fit_polyline(c)[1]) for c in contours))
+    polylines = [fit_polyline(c) for c in contours]
+    nd = _bucket(max(len(D) for _, D in polylines))
     n_dev = jax.device_count()
     n = len(contours)
     bar = None
@@ -1098,39 +1137,54 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
     alts = {False: [None] * n, True: [None] * n}
     results = {False: [None] * n, True: [None] * n}
 
-    def dispatch(idx, forced=None, hidden=False):
-        """Start solving contours ``idx`` (at most one chunk); ``forced``: their starting
-        poses (a restart), else the automatic candidates or ``init``; ``hidden``: solved as
-        contours without the tip (the retry of ``tip="auto"``)."""
-        chunk = []
-        mode = ["missing" if hidden or not seen[i] else "visible" for i in idx]
+    # Every contour goes through its own stages (see fit_contour): the first solve, a
+    # restart from the other candidate pose, the retry without the tip (tip="auto") with its
+    # own restart, and the fit with the tip held from the retry's result.  Each round solves
+    # the next stages of every contour that has any, so stages of different contours (one's
+    # restart, another's retry) share a queue.  A first fit that needs a restart and may need
+    # the retry has both in the next round: the retry does not depend on the restart, only
+    # whether it is used does (decided as in fit_contour, from the better of the two).
+    FIRST, RESTART, RETRY, RETRY_RESTART, HELD = range(5)
+    hidden_stage = (False, False, True, True, False)
+
+    def dispatch(items):
+        """Start solving ``items`` ((contour, stage) pairs, at most one chunk)."""
+        idx = [i for i, _ in items]
+        hidden = [hidden_stage[st] for _, st in items]
+        mode = ["missing" if h or not seen[i] else "visible"
+                for i, h in zip(idx, hidden, strict=True)]
+        fresh = [k for k, (_, st) in enumerate(items) if st in (FIRST, RETRY)]
         starts = {}
-        if forced is None and init is None:  # the chunk's pose refinements solved together
-            cands = initial_candidates_batch([contours[i].dense for i in idx],
+        if fresh and init is None:  # the chunk's pose refinements solved together
+            cands = initial_candidates_batch([contours[idx[k]].dense for k in fresh],
                                              fit_thickness=_fits_thickness(free),
-                                             tips=[m == "visible" for m in mode])
-            starts = dict(zip(idx, cands, strict=True))
-            for i, (alt, ref) in starts.items():
-                alts[hidden][i], inits[hidden][i] = alt, ref
-        poses = []
-        for k, i in enumerate(idx):
-            if forced is not None:
-                pose, alt = forced[k], None
-            elif init is not None:
-                pose, alt = init, None
+                                             tips=[mode[k] == "visible" for k in fresh])
+            for k, (alt, ref) in zip(fresh, cands, strict=True):
+                i, h = idx[k], hidden[k]
+                alts[h][i], inits[h][i] = alt, ref
+                starts[k] = (ref, alt)
+        chunk, poses = [], []
+        for k, (i, st) in enumerate(items):
+            if st in (FIRST, RETRY):
+                pose, alt = starts[k] if init is None else (init, None)
+                if init is not None:
+                    inits[hidden[k]][i] = init
+            elif st == HELD:
+                pose, alt = results[True][i].params, None
             else:
-                alt, pose = starts[i]
-            if init is not None:
-                inits[hidden][i] = init
+                pose, alt = restart_pose[hidden[k]][i], None
             poses.append(pose)
-            chunk.append(_problem(contours[i], pose, spec, palate, nt, nd, mode[k], alt=alt))
+            chunk.append(_problem(contours[i], pose, spec, palate, nt, nd, mode[k], alt=alt,
+                                  polyline=polylines[i]))
+        if queued and len(chunk) == 1:  # the single-fit program: a quarter of the lanes
+            return items, [_run("one", spec, chunk[0], solver, max_steps)], (poses, mode, True)
         if queued:
             q = next(k for k in QUEUE_SIZES if k >= len(chunk))
             chunk = chunk + [chunk[-1]] * (q - len(chunk))  # padding, never solved
             stacked = jax.tree_util.tree_map(lambda *xs: np.stack(xs), *chunk)
             job = (stacked, np.asarray(len(idx)), np.asarray(max_steps))
             parts = [_run("queue", spec, job, solver, None)]  # asynchronous
-            return idx, parts, (forced, hidden, poses, mode)
+            return items, parts, (poses, mode, False)
         chunk = chunk + [chunk[-1]] * (size - len(chunk))  # padding lanes repeat a real one
         parts = []
         for d, dev in enumerate(jax.devices()):
@@ -1142,68 +1196,95 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
             if serial:
                 jax.block_until_ready(part)
             parts.append(part)
-        return idx, parts, (forced, hidden, poses, mode)
+        return items, parts, (poses, mode, False)
 
-    def collect(idx, parts, how):
-        forced, hidden, poses, mode = how
-        out = [np.concatenate([np.asarray(p[k]) for p in parts]) for k in range(len(parts[0]))]
-        for lane, i in enumerate(idx):
+    def collect(items, parts, how):
+        poses, mode, single = how
+        if single:
+            out = [np.asarray(x)[None] for x in parts[0]]
+        else:
+            out = [np.concatenate([np.asarray(p[k]) for p in parts])
+                   for k in range(len(parts[0]))]
+        for lane, (i, st) in enumerate(items):
             one = tuple(x[lane] for x in out)
             r = _finish(contours[i], poses[lane], spec, free, one, 0.0, mode[lane] == "visible")
-            if forced is None:
-                results[hidden][i] = r
-                if bar is not None and not hidden:
+            h = hidden_stage[st]
+            if st in (FIRST, RETRY):
+                results[h][i] = r
+                if bar is not None and st == FIRST:
                     bar.update(1)
-            else:
-                results[hidden][i] = _better(results[hidden][i], r)
+            else:  # a restart, or the tip held: the better of the two
+                results[h][i] = _better(results[h][i], r)
 
-    def run_all(jobs):
+    def wants_retry(i):  # the contour may stop where the blade already curls down
+        return (tip == "auto" and seen[i]
+                and _needs_restart(results[False][i], TIP_RETRY_FACTOR))
+
+    def restart_from(i, h):
+        """The other candidate pose when the fit of pass ``h`` ends badly, else None."""
+        r = results[h][i]
+        other = _other_pose(r, alts[h][i], inits[h][i]) if init is None else None
+        if other is not None and _needs_restart(r):
+            restart_pose[h][i] = other
+            return other
+        return None
+
+    def after_retry(i):
+        if restart_from(i, True) is not None:
+            return [(i, RETRY_RESTART)]
+        return [(i, HELD)] if results[True][i].converged else []  # the tip held again
+
+    def advance(items):
+        """The next stages after a round that solved ``items``."""
+        stages: dict = {}
+        for i, st in items:
+            stages.setdefault(i, set()).add(st)
+        nxt = []
+        for i, done in stages.items():
+            if FIRST in done:
+                if restart_from(i, False) is not None:
+                    nxt.append((i, RESTART))
+                    if wants_retry(i):  # perhaps needed after the restart: solved beside it
+                        nxt.append((i, RETRY))
+                elif wants_retry(i):
+                    nxt.append((i, RETRY))
+            if RESTART in done:
+                if RETRY in done:  # solved beside the restart: kept if still wanted
+                    if wants_retry(i):
+                        nxt += after_retry(i)
+                    else:
+                        results[True][i] = None
+                elif wants_retry(i):
+                    nxt.append((i, RETRY))
+            elif RETRY in done:
+                nxt += after_retry(i)
+            if RETRY_RESTART in done and results[True][i].converged:
+                nxt.append((i, HELD))
+        return sorted(nxt)
+
+    def run_all(items):
         # Pipelined: the next chunk's initial poses and problems are built, and the previous
         # chunk's results finished, while a chunk is being solved.
         pending = None
-        for job in jobs:
-            nxt = dispatch(*job)
+        for s in range(0, len(items), size):
+            nxt = dispatch(items[s:s + size])
             if pending is not None:
                 collect(*pending)
             pending = nxt
         if pending is not None:
             collect(*pending)
 
-    def solve_all(todo, hidden=False):
-        run_all((todo[s:s + size], None, hidden) for s in range(0, len(todo), size))
-        # Fits from the automatic pose that ended well above the noise: solved again from the
-        # other candidate pose, keeping the better.
-        again = []
-        if init is None:
-            for i in todo:
-                r = results[hidden][i]
-                other = _other_pose(r, alts[hidden][i], inits[hidden][i])
-                if other is not None and _needs_restart(r):
-                    again.append((i, other))
-        run_all(([i for i, _ in again[s:s + size]], [p for _, p in again[s:s + size]], hidden)
-                for s in range(0, len(again), size))
-
-    t0 = time.perf_counter()
-    solve_all(list(range(n)))
-    if tip == "auto":
-        # Fits that took the contour to reach the tip and still end above the noise: solved
-        # again as contours without the tip (the contour may stop where the blade curls down).
-        retry = [i for i in range(n)
-                 if seen[i] and _needs_restart(results[False][i], TIP_RETRY_FACTOR)]
-        solve_all(retry, hidden=True)
-        # the tip held again, from the fits without it
-        held = [i for i in retry if results[True][i].converged]
-        run_all((held[s:s + size], [results[True][i].params for i in held[s:s + size]])
-                for s in range(0, len(held), size))
-        for i in retry:
+    restart_pose = {False: [None] * n, True: [None] * n}
+    todo = [(i, FIRST) for i in range(n)]
+    while todo:
+        run_all(todo)
+        todo = advance(todo)
+    for i in range(n):
+        if results[True][i] is not None:
             results[False][i] = _tip_choice(results[False][i], results[True][i])
-    results = results[False]
-    seconds = (time.perf_counter() - t0) / n
-    for r in results:
-        r.seconds = seconds
     if bar is not None:
         bar.close()
-    return results
+    return results[False]
 
 
 def _solve_batch(spec: _Spec, probs: _Problem, solver_name: str, max_steps: int):

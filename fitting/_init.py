@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from jtongue.params import ShapeParams
+from jtongue.params import FIELDS, ShapeParams, host_params, host_vector
 
 
 def _resample(P: np.ndarray, n: int) -> np.ndarray:
@@ -69,11 +69,20 @@ def _pair_errors(C: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     L = np.linalg.norm(d, axis=-1)
     n = np.stack([-d[..., 1], d[..., 0]], axis=-1) / np.maximum(L, 1e-300)[..., None]
     # (C[k] - C[a]) . n for every pair and point of the polyline: one matrix product
-    dev = np.abs(np.matmul(n, C.transpose(0, 2, 1)) - np.sum(A * n, axis=-1)[..., None])
-    k = np.arange(C.shape[1])
-    within = (k >= a[..., None]) & (k <= b[..., None])
-    err = np.max(dev, axis=-1, where=within, initial=0.0)
-    return np.where((L >= 1e-9) & (b > a), err, np.inf)
+    m = C.shape[1]
+    flat = np.empty(a.size * m + 1)  # one element more: a window may end past the last row
+    flat[-1] = 0.0
+    dev = flat[:-1].reshape(*a.shape, m)
+    np.matmul(n, C.transpose(0, 2, 1), out=dev)
+    np.subtract(dev, np.sum(A * n, axis=-1)[..., None], out=dev)
+    np.abs(dev, out=dev)
+    # the maximum over the points a..b of each pair: windows [a, b + 1) of the flattened rows
+    # (the gaps between them are reduced too and dropped), one pass over the deviations
+    row = np.arange(a.size).reshape(a.shape) * m
+    lo = row + np.clip(a, 0, m - 1)
+    hi = row + np.clip(np.maximum(b, a) + 1, 1, m)
+    err = np.maximum.reduceat(flat, np.stack([lo, hi], axis=-1).reshape(-1))[::2]
+    return np.where((L >= 1e-9) & (b > a), err.reshape(a.shape), np.inf)
 
 
 #: Thickness starts of the chain refinement, relative to the base's ``rho / V0``.
@@ -107,11 +116,17 @@ def _chain_residuals(V: np.ndarray, t: np.ndarray, P: np.ndarray):
     tau = np.clip((rx * dx + ry * dy) / L2[:, None, :], 0.0, 1.0)
     ex, ey = rx - tau * dx, ry - tau * dy
     d2 = ex * ex + ey * ey
-    k = np.argmin(d2, axis=-1)[..., None]  # (S, N, 1)
-    dist = np.sqrt(np.maximum(np.take_along_axis(d2, k, -1), 1e-24))
-    nx = np.take_along_axis(ex, k, -1) / dist
-    ny = np.take_along_axis(ey, k, -1) / dist
-    tk = np.take_along_axis(tau, k, -1)
+    k = np.argmin(d2, axis=-1)  # (S, N)
+    flat = np.arange(S * N) * 3 + k.ravel()  # the closest segment's entry of every point
+
+    def pick(a):
+        return a.reshape(-1)[flat].reshape(S, N, 1)
+
+    dist = np.sqrt(np.maximum(pick(d2), 1e-24))
+    nx = pick(ex) / dist
+    ny = pick(ey) / dist
+    tk = pick(tau)
+    k = k[..., None]
     # the closest point R = (1 - tk) V_k + tk V_{k+1}: d|p - R| / d V_j = -w_j n
     j = np.arange(4)
     w = np.where(j == k, 1.0 - tk, 0.0) + np.where(j == k + 1, tk, 0.0)  # (S, N, 4)
@@ -293,12 +308,17 @@ def _chain_params(chain: np.ndarray, t: float, base: ShapeParams) -> ShapeParams
     def wrap(x):
         return (x + math.pi) % (2 * math.pi) - math.pi
 
-    return ShapeParams.from_dict(dict(  # not base.replace: equinox's bound methods are slow
-        x0=float(v0[0]), y0=float(v0[1]), z0=0.0, V0=float(base.rho) / t,
-        l1=float(np.linalg.norm(v1 - v0)), l2=float(np.linalg.norm(v2 - v1)),
-        l3=float(np.linalg.norm(v3 - v2)),
-        a1=t1, a2=wrap(t1 - t2), a3=wrap(t2 - t3),
-    ), base=base)
+    vec = host_vector(base)  # not base.replace: equinox's bound methods are slow
+    vec[_CHAIN_INDEX] = (
+        v0[0], v0[1], 0.0, vec[_RHO] / t, np.linalg.norm(v1 - v0), np.linalg.norm(v2 - v1),
+        np.linalg.norm(v3 - v2), t1, wrap(t1 - t2), wrap(t2 - t3))
+    return host_params(vec)
+
+
+#: Where :func:`_chain_params` writes its fields in the parameter vector.
+_CHAIN_INDEX = np.array([FIELDS.index(k) for k in
+                         ("x0", "y0", "z0", "V0", "l1", "l2", "l3", "a1", "a2", "a3")])
+_RHO = FIELDS.index("rho")
 
 
 def initial_candidates(dense: np.ndarray, *, base: ShapeParams | None = None,

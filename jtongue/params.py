@@ -253,6 +253,29 @@ def _treedef():
     return _TREEDEF
 
 
+def host_params(vector: np.ndarray, *, validate: bool = True) -> ShapeParams:
+    """:class:`ShapeParams` from a flat (len(FIELDS),) vector on the host (NumPy leaves).
+
+    The same parameters as ``ShapeParams.from_dict(dict(zip(FIELDS, vector)))`` without the
+    per-field conversions: the leaves are read-only 0-d views of one float64 copy of
+    ``vector``.  Fits build thousands of parameter sets on the host.
+    """
+    v = np.array(vector, dtype=np.float64)
+    if v.shape != (len(FIELDS),):
+        raise ValueError(f"a ShapeParams vector has {len(FIELDS)} entries, got shape {v.shape}")
+    v.flags.writeable = False
+    params = jax.tree_util.tree_unflatten(_treedef(), [v[i, ...] for i in range(len(FIELDS))])
+    if validate and not (np.all(np.isfinite(v)) and np.all(v[_POSITIVE_INDEX] > 0)):
+        params.validate()  # raises, naming the field
+    return params
+
+
+def host_vector(params: ShapeParams) -> np.ndarray:
+    """The flat parameter vector (FIELDS order) of scalar parameters, as a NumPy array."""
+    # the pytree leaves are the fields in FIELDS order (equinox's attribute access is slow)
+    return np.array([float(v) for v in jax.tree_util.tree_leaves(params)])
+
+
 def _leaf(value: Any):
     """A field value as float64: JAX arrays (and tracers) stay JAX arrays, anything else becomes
     a NumPy array (building parameters on the host then costs no device transfers)."""

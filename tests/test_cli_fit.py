@@ -37,6 +37,15 @@ def test_fit_command_fits_a_sequence_with_a_frame_column(tmp_path, capsys, conto
     assert sorted(doc) == ["0", "1", "2"]
     x0 = [doc[k]["params"]["x0"] for k in ("0", "1", "2")]
     np.testing.assert_allclose(np.diff(x0), 1.0, atol=0.01)
+    # the same fits from two worker processes
+    assert main(["fit", str(path), "--json", "--workers", "2"]) == 0
+    doc2 = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose([doc2[k]["params"]["x0"] for k in ("0", "1", "2")], x0,
+                               rtol=1e-9)
+    with pytest.raises(SystemExit) as e:
+        main(["fit", str(path), "--workers", "0"])
+    assert e.value.code == 2
+    assert "--workers: must be a positive integer, got '0'" in capsys.readouterr().err
 
 
 def test_fit_command_takes_the_tip_mode_and_says_when_the_tip_is_not_in_the_contour(
