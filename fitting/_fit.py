@@ -885,6 +885,17 @@ def _better(a: FitResult, b: FitResult) -> FitResult:
 #: without the tip: a contour cut where the blade already curls down reads as reaching the
 #: tip, and the fit then closes the model's tip at the cut.
 TIP_RETRY_FACTOR = 1.2
+#: Mean point spacing (mm) above which the noise estimate cannot tell a misfit from noise
+#: (successive points are too far apart for a smooth misfit to cancel in their differences), so
+#: ``tip="auto"`` tries a contour read as reaching the tip without it as well, whatever its RMS.
+SPARSE_SPACING_MM = 2.5
+
+
+def _wants_tip_retry(r: FitResult, contour: Contour) -> bool:
+    if _needs_restart(r, TIP_RETRY_FACTOR):
+        return True
+    n = len(contour.points)
+    return contour.arc_length / max(n - 1, 1) > SPARSE_SPACING_MM
 #: The fit without the tip is then solved once more with the tip held, from its own result (it
 #: may only have found the way out of a wrong minimum); the fit without the tip is kept when it
 #: converged and its two-sided RMS is at least this factor lower than the better fit with the
@@ -968,8 +979,9 @@ def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
         :data:`RESTART_FACTOR` times its own noise estimate (or does not converge), is solved
         again from the other; the better of the two is returned (``starts == 2``).  With
         ``tip="auto"``, a fit that took the tip as visible and ends above
-        :data:`TIP_RETRY_FACTOR` times its noise is also solved as a contour without the tip
-        (see :data:`TIP_SWITCH_FACTOR`); ``tip_visible`` says which the result holds.
+        :data:`TIP_RETRY_FACTOR` times its noise (or whose points lie more than
+        :data:`SPARSE_SPACING_MM` apart on average) is also solved as a contour without the
+        tip (see :data:`TIP_SWITCH_FACTOR`); ``tip_visible`` says which the result holds.
 
     Raises
     ------
@@ -1010,7 +1022,7 @@ def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
         return result
 
     result = solve_auto(init, alt, "visible" if seen else "missing")
-    if tip == "auto" and seen and _needs_restart(result, TIP_RETRY_FACTOR):
+    if tip == "auto" and seen and _wants_tip_retry(result, contour):
         # the contour may stop where the blade already curls down: try it without the tip
         if given is None:
             h_alt, h_init = _candidates(contour, free, "missing")
@@ -1218,7 +1230,7 @@ def _fit_contours(batch: list, first: int, init: ShapeParams | None, free: tuple
 
     def wants_retry(i):  # the contour may stop where the blade already curls down
         return (tip == "auto" and seen[i]
-                and _needs_restart(results[False][i], TIP_RETRY_FACTOR))
+                and _wants_tip_retry(results[False][i], contours[i]))
 
     def restart_from(i, h):
         """The other candidate pose when the fit of pass ``h`` ends badly, else None."""

@@ -108,6 +108,56 @@ def test_tracings_without_the_tip_in_other_frames_fit_to_the_noise():
         assert r.target_to_model_mm.max() < 1.5
 
 
+def _sparse_tracing(seed, tip, spacing_mm):
+    """A noisy (0.3 mm) model contour of random params sampled every ``spacing_mm`` (a range,
+    uneven), without its last 10-20 mm unless ``tip``, rotated, scaled and moved; and the true
+    outline over the same extent."""
+    rng = np.random.default_rng(seed)
+    c = data_synthetic.model_contour(data_synthetic.random_params(seed))
+    ang = math.radians(rng.uniform(-15.0, 15.0))
+    R = np.array([[math.cos(ang), -math.sin(ang)], [math.sin(ang), math.cos(ang)]])
+    c = rng.uniform(0.85, 1.15) * c @ R.T + rng.uniform(-50.0, 50.0, 2)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(c, axis=0), axis=1))])
+    end = s[-1] - (0.0 if tip else rng.uniform(10.0, 20.0))
+    pos = [0.0]
+    while pos[-1] < end:
+        pos.append(pos[-1] + rng.uniform(*spacing_mm))
+    pos = np.array(pos[:-1] + [end])
+    pts = np.column_stack([np.interp(pos, s, c[:, 0]), np.interp(pos, s, c[:, 1])])
+    return pts + rng.normal(0.0, 0.3, pts.shape), c[s <= end]
+
+
+def _distance_to(points, line):
+    a, ab = line[:-1], np.diff(line, axis=0)
+    t = np.clip(np.einsum("nsk,sk->ns", points[:, None] - a[None], ab)
+                / np.maximum(np.sum(ab * ab, 1), 1e-12), 0.0, 1.0)
+    return np.min(np.linalg.norm(points[:, None] - (a[None] + t[..., None] * ab[None]), axis=-1),
+                  axis=1)
+
+
+def test_sparse_tracings_cut_on_the_curl_are_tried_without_the_tip():
+    """Tracings 2-12 mm apart that stop 10-20 mm before the tip, where the blade curls down,
+    read as reaching the tip.  Held there, these fits ended 0.95-1.48 mm (RMS) from the true
+    outline while their two-sided RMS (0.39-0.74 mm) stayed within 1.2 times the noise estimate
+    (0.38-0.64 mm): points this far apart do not cancel a smooth misfit in the estimate.  Above
+    SPARSE_SPACING_MM they are tried without the tip whatever their RMS; sparse tracings that
+    do reach the tip keep it."""
+    from fitting._fit import SPARSE_SPACING_MM
+
+    cases = [(238, False, (6, 12)), (310, False, (6, 12)), (326, False, (6, 12)),
+             (516, False, (2, 5)), (528, False, (2, 5)),
+             (239, True, (6, 12)), (311, True, (6, 12)), (517, True, (2, 5))]
+    tracings = [_sparse_tracing(*case) for case in cases]
+    results = fitting.fit_contours([t for t, _ in tracings])
+    for (seed, tip, _), (target, true), r in zip(cases, tracings, results, strict=True):
+        spacing = np.mean(np.linalg.norm(np.diff(target, axis=0), axis=1))
+        assert spacing > SPARSE_SPACING_MM
+        assert r.converged, (seed, r.message)
+        assert r.tip_visible == tip, seed
+        shape = np.sqrt(np.mean(_distance_to(r.model_contour_mm, true) ** 2))
+        assert shape < 0.5, (seed, shape)
+
+
 def test_a_contour_cut_where_the_blade_curls_down_is_fitted_without_the_tip():
     """These tracings stop 10-20 mm before the tip, where the blade already turns down, so their
     end reads as the tip.  Held there, the model's tip closes at the cut (0.69 and 0.73 mm);
