@@ -82,15 +82,21 @@ def test_contour_in_another_frame_without_tip_and_uneven_spacing_fits_well():
     assert r.target_to_model_mm.max() < 0.5
 
 
-def _tracing_without_tip(seed):
-    """A noisy (0.3 mm) model contour of random params whose last 10-20 mm (the tip) are not
-    seen, rotated by up to 15 degrees, scaled by 0.85-1.15 and moved by up to 50 mm."""
-    rng = np.random.default_rng(seed)
+def _random_contour_in_another_frame(seed, rng):
+    """The dense model contour of ``random_params(seed)`` rotated by up to 15 degrees, scaled by
+    0.85-1.15 and moved by up to 50 mm (draws from ``rng``), and its arc length."""
     c = data_synthetic.model_contour(data_synthetic.random_params(seed))
     ang = math.radians(rng.uniform(-15.0, 15.0))
     R = np.array([[math.cos(ang), -math.sin(ang)], [math.sin(ang), math.cos(ang)]])
     c = rng.uniform(0.85, 1.15) * c @ R.T + rng.uniform(-50.0, 50.0, 2)
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(c, axis=0), axis=1))])
+    return c, np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(c, axis=0), axis=1))])
+
+
+def _tracing_without_tip(seed):
+    """A noisy (0.3 mm) model contour of random params whose last 10-20 mm (the tip) are not
+    seen, rotated by up to 15 degrees, scaled by 0.85-1.15 and moved by up to 50 mm."""
+    rng = np.random.default_rng(seed)
+    c, s = _random_contour_in_another_frame(seed, rng)
     c = c[s <= s[-1] - rng.uniform(10.0, 20.0)][::4]
     return c + rng.normal(0.0, 0.3, c.shape)
 
@@ -113,11 +119,7 @@ def _sparse_tracing(seed, tip, spacing_mm):
     uneven), without its last 10-20 mm unless ``tip``, rotated, scaled and moved; and the true
     outline over the same extent."""
     rng = np.random.default_rng(seed)
-    c = data_synthetic.model_contour(data_synthetic.random_params(seed))
-    ang = math.radians(rng.uniform(-15.0, 15.0))
-    R = np.array([[math.cos(ang), -math.sin(ang)], [math.sin(ang), math.cos(ang)]])
-    c = rng.uniform(0.85, 1.15) * c @ R.T + rng.uniform(-50.0, 50.0, 2)
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(c, axis=0), axis=1))])
+    c, s = _random_contour_in_another_frame(seed, rng)
     end = s[-1] - (0.0 if tip else rng.uniform(10.0, 20.0))
     pos = [0.0]
     while pos[-1] < end:
