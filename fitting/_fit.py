@@ -420,6 +420,22 @@ class _LevenbergMarquardt(optx.AbstractGaussNewton):
                                    initial_step_size=initial_step_size)
         self.verbose = _silent
 
+    def step(self, fn, y, args, options, state, tags):
+        """optimistix's step, which also ends the fit at the point it has just accepted when
+        the step it proposes from there is already within the tolerance.
+
+        The Cauchy criterion only stops once a step within the tolerance has been taken, one
+        more linearisation after the one that predicted it; near the solution the steps shrink
+        quadratically, so that last step changes the result by less than the tolerance.
+        """
+        y, state, aux = super().step(fn, y, args, options, state, tags)
+        proposed = state.y_eval - y
+        scale = self.atol + self.rtol * jnp.abs(y)
+        small = self.norm(proposed / scale) < 1
+        accepted = state.num_steps_since_acceptance == 0
+        state = eqx.tree_at(lambda s: s.terminate, state, state.terminate | (accepted & small))
+        return y, state, aux
+
 
 def _make_solver(name: str):
     if name == "levenberg-marquardt":

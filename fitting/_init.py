@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import math
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from jtongue.params import FIELDS, ShapeParams, host_params, host_vector
@@ -97,7 +99,8 @@ _CHAIN_ITERATIONS = 30
 _MIN_SEGMENT_MM = 4.0
 
 
-def _chain_residuals(V: np.ndarray, t: np.ndarray, P: np.ndarray):
+@jax.jit
+def _chain_residuals(V, t, P):
     """``|p - R(p)| - t`` for chains ``V`` (S, 4, 2) and thicknesses ``t`` (S,), at points
     ``P`` (S, N, 2) of each: ``R(p)`` the chain's closest point; then ``max(0, L_min - L_i)``
     for the three segment lengths (a chain whose segment collapses is no tongue).  Returns
@@ -106,43 +109,50 @@ def _chain_residuals(V: np.ndarray, t: np.ndarray, P: np.ndarray):
 
     Near the chain's ends and bends the closest point is a vertex, so the zero set is the
     chain's offset with round caps: the model's outline (tip and root fans, bends) to first
-    order."""
-    S, N = V.shape[0], P.shape[1]
-    A, D = V[:, :-1], V[:, 1:] - V[:, :-1]  # (S, 3, 2)
-    L2 = np.maximum(np.sum(D * D, -1), 1e-12)  # (S, 3)
-    rx = P[:, :, None, 0] - A[:, None, :, 0]  # (S, N, 3)
-    ry = P[:, :, None, 1] - A[:, None, :, 1]
-    dx, dy = D[:, None, :, 0], D[:, None, :, 1]
-    tau = np.clip((rx * dx + ry * dy) / L2[:, None, :], 0.0, 1.0)
-    ex, ey = rx - tau * dx, ry - tau * dy
-    d2 = ex * ex + ey * ey
-    k = np.argmin(d2, axis=-1)  # (S, N)
-    flat = np.arange(S * N) * 3 + k.ravel()  # the closest segment's entry of every point
-
-    def pick(a):
-        return a.reshape(-1)[flat].reshape(S, N, 1)
-
-    dist = np.sqrt(np.maximum(pick(d2), 1e-24))
-    nx = pick(ex) / dist
-    ny = pick(ey) / dist
-    tk = pick(tau)
-    k = k[..., None]
-    # the closest point R = (1 - tk) V_k + tk V_{k+1}: d|p - R| / d V_j = -w_j n
-    j = np.arange(4)
-    w = np.where(j == k, 1.0 - tk, 0.0) + np.where(j == k + 1, tk, 0.0)  # (S, N, 4)
-    J = np.zeros((S, N + 3, 9))
-    J[:, :N, 0:8:2] = -w * nx
-    J[:, :N, 1:8:2] = -w * ny
-    J[:, :N, 8] = -1.0
-    L = np.sqrt(L2)
-    short = L < _MIN_SEGMENT_MM
-    u = np.where(short[..., None], D / L[..., None], 0.0)  # d L_i / d V_{i+1} = u_i
+    order.  Compiled (one fused pass over the points instead of some thirty NumPy passes) and
+    written per segment, so that it holds no reductions or gathers over the small axes.
+    """
+    S = V.shape[0]
+    px, py = P[..., 0], P[..., 1]
+    seg = []  # per segment: squared distance, offset from the closest point, its parameter
     for i in range(3):
-        J[:, N + i, 2 * i:2 * i + 2] = u[:, i]
-        J[:, N + i, 2 * i + 2:2 * i + 4] = -u[:, i]
-    dist = dist[..., 0]
-    r = np.concatenate([dist - t[:, None], np.maximum(_MIN_SEGMENT_MM - L, 0.0)], axis=1)
-    return r, J
+        ax, ay = V[:, i, 0:1], V[:, i, 1:2]
+        dx, dy = V[:, i + 1, 0:1] - ax, V[:, i + 1, 1:2] - ay
+        L2 = jnp.maximum(dx * dx + dy * dy, 1e-12)
+        rx, ry = px - ax, py - ay
+        tau = jnp.clip((rx * dx + ry * dy) / L2, 0.0, 1.0)
+        ex, ey = rx - tau * dx, ry - tau * dy
+        seg.append((ex * ex + ey * ey, ex, ey, tau))
+    # the closest segment of every point (the first of equals, as argmin)
+    first = (seg[0][0] <= seg[1][0]) & (seg[0][0] <= seg[2][0])
+    second = ~first & (seg[1][0] <= seg[2][0])
+    d2, ex, ey, tk = (jnp.where(first, a, jnp.where(second, b, c))
+                      for a, b, c in zip(*seg, strict=True))
+    dist = jnp.sqrt(jnp.maximum(d2, 1e-24))
+    # kept: fused into the Jacobian's columns below, the distances would be redone per column
+    dist, nx, ny, tk, k = jax.lax.optimization_barrier(
+        (dist, ex / dist, ey / dist, tk, jnp.where(first, 0, jnp.where(second, 1, 2))))
+    # the closest point R = (1 - tk) V_k + tk V_{k+1}: d|p - R| / d V_j = -w_j n
+    j = jnp.arange(4)
+    w = (jnp.where(j == k[..., None], 1.0 - tk[..., None], 0.0)
+         + jnp.where(j == k[..., None] + 1, tk[..., None], 0.0))  # (S, N, 4)
+    n = jnp.stack([nx, ny], axis=-1)  # (S, N, 2)
+    J_pts = jnp.concatenate([(-w[..., :, None] * n[..., None, :]).reshape(*nx.shape, 8),
+                             -jnp.ones_like(nx)[..., None]], axis=-1)  # (S, N, 9)
+    D = V[:, 1:] - V[:, :-1]  # (S, 3, 2)
+    L = jnp.sqrt(jnp.maximum(D[..., 0] * D[..., 0] + D[..., 1] * D[..., 1], 1e-12))  # (S, 3)
+    u = jnp.where((L < _MIN_SEGMENT_MM)[..., None], D / L[..., None], 0.0)  # dL_i/dV_{i+1}
+    zero = jnp.zeros((S, 2))
+    J_len = jnp.stack([jnp.concatenate(
+        [zero] * i + [u[:, i], -u[:, i]] + [zero] * (2 - i) + [jnp.zeros((S, 1))], axis=-1)
+        for i in range(3)], axis=1)  # (S, 3, 9)
+    r = jnp.concatenate([dist - t[:, None], jnp.maximum(_MIN_SEGMENT_MM - L, 0.0)], axis=1)
+    return r, jnp.concatenate([J_pts, J_len], axis=1)
+
+
+#: Padded row counts (contours times thickness starts) of the chain refinement's residuals
+#: (one compiled program each; longer batches are refined in pieces of the largest).
+_REFINE_ROWS = (3, 12, 48, 96, 192)
 
 
 def _refine_chains(V: np.ndarray, t0: np.ndarray, P: np.ndarray, *,
@@ -177,9 +187,18 @@ def _refine_chains(V: np.ndarray, t0: np.ndarray, P: np.ndarray, *,
 
     prior2 = _CHAIN_PRIOR ** 2
 
+    # the residuals are evaluated for a fixed number of rows (the compiled program's), the
+    # rows asked for written into them; the others are left as they are and not read
+    n_rows = next((k for k in _REFINE_ROWS if k >= len(x)),
+                  -(-len(x) // _REFINE_ROWS[-1]) * _REFINE_ROWS[-1])
+    buf = np.concatenate([x, np.repeat(x[-1:], n_rows - len(x), axis=0)])
+    P_buf = np.concatenate([P, np.repeat(P[-1:], n_rows - len(x), axis=0)])
+
     def cost(x, rows):
         # residuals and Jacobian of the data; the prior _CHAIN_PRIOR (x - x0) enters the sums
-        r, J = _chain_residuals(x[:, :8].reshape(-1, 4, 2), x[:, 8], P[rows])
+        buf[rows] = x
+        r, J = _chain_residuals(buf[:, :8].reshape(-1, 4, 2), buf[:, 8], P_buf)
+        r, J = np.asarray(r)[rows], np.asarray(J)[rows]
         J[..., 8] *= keep_t
         dev = x - x0[rows]
         return r, J, np.sum(r * r, -1) + prior2 * np.sum(dev * dev, -1)

@@ -27,6 +27,8 @@ from jtongue.topology import DEFAULT_TOPOLOGY, Topology
 RAY_COUNTS = (10, 16, 6, 14, 6, 12, 12)
 N_RAYS = int(sum(RAY_COUNTS))
 _NEWTON_STEPS = 6
+#: |g| (mm) below which, on every ray, the Newton iteration stops early.
+_RAY_EXIT_MM = 1e-10
 
 
 def _normal(d):
@@ -93,18 +95,25 @@ def outline_points(P: jnp.ndarray, rho, V0, topo: Topology = DEFAULT_TOPOLOGY,
 
     def g_and_slope(s):
         f, grad = field_and_gradient_from_skeleton(Pc, rhoc, _lift(oc + s[:, None] * dc), topo)
-        gs = -rhoc * jnp.sum(grad[:, :2] * dc, -1) / (f * f)
+        gs = -rhoc * (grad[:, 0] * dc[:, 0] + grad[:, 1] * dc[:, 1]) / (f * f)
         return rhoc / f - tc, jnp.where(jnp.abs(gs) > 1e-3, gs, 1e-3)
 
-    def step(carry, _):
-        s_next, _, _, _ = carry
+    def step(carry):
+        s_next, _, _, _, i = carry
         g, gs = g_and_slope(s_next)
-        return (jnp.clip(s_next - g / gs, 0.05 * tc, 6.0 * tc), s_next, g, gs), None
+        return jnp.clip(s_next - g / gs, 0.05 * tc, 6.0 * tc), s_next, g, gs, i + 1
 
-    # _NEWTON_STEPS updates, then g and its slope at the last iterate: one more pass of the
-    # same loop body (its update is not used), so the program holds one copy of the kernel
+    def more(carry):
+        _, _, g, _, i = carry
+        return (i == 0) | ((i <= _NEWTON_STEPS) & (jnp.max(jnp.abs(g)) > _RAY_EXIT_MM))
+
+    # Up to _NEWTON_STEPS updates, each pass evaluating g and its slope at the current iterate
+    # (one copy of the kernel in the program).  The loop ends at the first iterate where every
+    # ray is on the surface to _RAY_EXIT_MM: next to a triangle, an edge or a cap the field is
+    # exactly rho / distance (the edge and vertex charges cancel the neighbours' rims), so the
+    # start s = rho / V0 usually is the root and one pass suffices.
     s0 = jnp.full(o.shape[0], 1.0) * tc
-    (_, s, g_c, gs), _ = jax.lax.scan(step, (s0, s0, s0, s0), None, length=_NEWTON_STEPS + 1)
+    _, s, g_c, gs, _ = jax.lax.while_loop(more, step, (s0, s0, s0, s0, jnp.asarray(0)))
     # implicit-function derivative (closed-form field derivatives); value unchanged
     ray_pts = _lift(o + s[:, None] * d)
     if extra is None:
@@ -155,10 +164,11 @@ def polyline_signed_distance(q: jnp.ndarray, line: jnp.ndarray, mask=None):
 
     The nearest segment is chosen on gradient-stopped values (the choice is piecewise
     constant), and only the distance to that one segment is differentiated: Jacobians then cost
-    O(N) instead of O(N M).  A long line is searched in two passes: the nearest chord of
-    :data:`SEARCH_STRIDE` segments, then the segments of that chord's section and its two
-    neighbours.  On a smooth line (such as a contour's dense spline) this finds the nearest
-    segment for every point closer to the line than its radius of curvature.
+    O(N) instead of O(N M).  A long line is searched in two passes: the nearest of every
+    :data:`SEARCH_STRIDE`-th point (a knot), then the segments of the two sections on either
+    side of that knot.  On a smooth line sampled much more finely than it bends (such as a
+    contour's dense spline, 0.5 mm apart) the nearest segment lies within half a section of the
+    nearest knot for every point closer to the line than its radius of curvature.
     """
     qs, ls = jax.lax.stop_gradient((q, line))
     M = line.shape[0]
@@ -177,17 +187,19 @@ def polyline_signed_distance(q: jnp.ndarray, line: jnp.ndarray, mask=None):
         win_mask = None if mask is None else mask[jnp.minimum(idx[:, :-1], M - 2)]
         j = _nearest_segment(qs, win, win_mask)
         k = jnp.minimum(jnp.take_along_axis(idx, j[:, None], axis=1)[:, 0], M - 2)
-    # the chosen segment, differentiably
+    # the chosen segment, differentiably; written per coordinate (sums over an axis of two
+    # become library reductions that cost more than the whole rest of this function)
     ak = line[k]
     abk = line[k + 1] - ak
-    L2k = jnp.maximum(jnp.sum(abk * abk, -1), 1e-18)
-    relk = q - ak
-    tk = jnp.clip(jnp.sum(relk * abk, -1) / L2k, 0.0, 1.0)
-    dk = relk - tk[:, None] * abk
-    cross = abk[:, 0] * dk[:, 1] - abk[:, 1] * dk[:, 0]
+    bx, by = abk[:, 0], abk[:, 1]
+    L2k = jnp.maximum(bx * bx + by * by, 1e-18)
+    rx, ry = q[:, 0] - ak[:, 0], q[:, 1] - ak[:, 1]
+    tk = jnp.clip((rx * bx + ry * by) / L2k, 0.0, 1.0)
+    dx, dy = rx - tk * bx, ry - tk * by
+    cross = bx * dy - by * dx
     # Perpendicular distance where the foot is inside a segment (smooth through zero);
     # the distance to the end point otherwise.
     perp = cross / jnp.sqrt(L2k)
-    radial = jnp.where(cross >= 0, 1.0, -1.0) * jnp.sqrt(jnp.sum(dk * dk, -1) + 1e-18)
+    radial = jnp.where(cross >= 0, 1.0, -1.0) * jnp.sqrt(dx * dx + dy * dy + 1e-18)
     inner = (tk > 0.0) & (tk < 1.0)
     return jnp.where(inner, perp, radial), k + tk

@@ -173,8 +173,9 @@ def field_from_skeleton_compact(P: jnp.ndarray, rho: Any, points: jnp.ndarray,
 def _value_and_skeleton_derivative(P: jnp.ndarray, points: jnp.ndarray, topo: Topology):
     """The potential for ``rho = 1`` and its derivative with respect to the skeleton points.
 
-    Returns ``(f_unit (N,), index, D)``: ``D`` (N, len(index), 3) is ``d f / d P[index]`` for
-    the skeleton points that the topology's primitives use (the others have zero derivative).
+    Returns ``(f_unit (N,), index, D, grad)``: ``D`` (N, len(index), 3) is ``d f / d P[index]``
+    for the skeleton points that the topology's primitives use (the others have zero
+    derivative), ``grad`` (N, 3) is ``d f / d x = -sum_j D_j``.
 
     ``d f / d P_j = sum_i w_i lambda_ij (x - R_i) / |x - R_i|^3``: the closest point ``R_i`` of
     primitive ``i`` moves with the skeleton by its barycentric weights ``lambda_ij`` (its own
@@ -255,7 +256,12 @@ def _value_and_skeleton_derivative(P: jnp.ndarray, points: jnp.ndarray, topo: To
     # The barrier makes XLA compute the accumulators in one pass and keep them: fused straight
     # into the stack below, every one of them would recompute the shared distance terms.
     f, flat = jax.lax.optimization_barrier((f, flat))
-    return f, index, jnp.stack(flat, axis=-1).reshape(x.shape[0], len(index), 3)
+    # d f / d x = -sum_j D_j (translation invariance), summed elementwise from the kept
+    # accumulators: a reduction over the small skeleton axis runs as a slow library call
+    # (kept too: fused into its consumers, the sum would be redone for every tangent)
+    grad = jax.lax.optimization_barrier(
+        jnp.stack([-functools.reduce(jnp.add, flat[k::3]) for k in range(3)], axis=-1))
+    return f, index, jnp.stack(flat, axis=-1).reshape(x.shape[0], len(index), 3), grad
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(3,))
@@ -278,11 +284,13 @@ def _field_analytic_jvp(topo, primals, tangents):
     P, rho, x = primals
     dP, drho, dx = tangents
     dtype = x.dtype
-    f_unit, index, D = _value_and_skeleton_derivative(P, x, topo)
+    f_unit, index, D, grad = _value_and_skeleton_derivative(P, x, topo)
     rho = jnp.asarray(rho, dtype)
-    # d f = rho (sum_j D_j . dP_j - sum_j D_j . dx) + f_unit drho  (translation invariance)
+    # d f = rho (sum_j D_j . dP_j + grad . dx) + f_unit drho, grad = -sum_j D_j
     dP = jnp.asarray(dP, dtype)[index]
-    df = jnp.einsum("njk,jk->n", D, dP) - jnp.einsum("njk,nk->n", D, jnp.asarray(dx, dtype))
+    dx = jnp.asarray(dx, dtype)
+    df = (jnp.einsum("njk,jk->n", D, dP)
+          + grad[:, 0] * dx[:, 0] + grad[:, 1] * dx[:, 1] + grad[:, 2] * dx[:, 2])
     return rho * f_unit, rho * df + f_unit * jnp.asarray(drho, dtype)
 
 

@@ -84,9 +84,11 @@ _SHRINK_ALPHA_CAP = math.radians(20.0)
 #: probes (a margin for the points between the probes).
 _EDGE_SHARE, _FACE_SHARE = 0.75, 0.95
 #: Barycentric points inside a face where the tolerance is measured: the centroid and the
-#: interior points of the order-4 grid.
-_FACE_PROBES = np.array([(1 / 3, 1 / 3, 1 / 3), (0.5, 0.25, 0.25), (0.25, 0.5, 0.25),
-                         (0.25, 0.25, 0.5)])
+#: interior points of the order-5 grid.  (The order-4 grid's three were seen to miss a patch
+#: that bends near a corner: 0.32 mm at (1, 4, 1) / 6 against a tolerance of 0.3.)
+_FACE_PROBES = np.array([(1 / 3, 1 / 3, 1 / 3)]
+                        + [tuple(np.array(w) / 5) for w in
+                           ((3, 1, 1), (1, 3, 1), (1, 1, 3), (2, 2, 1), (2, 1, 2), (1, 2, 2))])
 #: Collapse / flip / relax rounds on the final surface.
 _TIDY_ROUNDS = 4
 
@@ -397,7 +399,7 @@ def _bisect(run: _Run, con: _Connectivity, sel: np.ndarray, x: np.ndarray,
 def _enforce_tolerance(run: _Run, level: float, crit: Criteria, tolerance: float, tol: float,
                        max_rounds: int = 30) -> float:
     """Split until every edge midpoint is within ``0.75 * tolerance`` of the surface and
-    four interior points of every face (centroid, order-4 grid) within ``0.95 * tolerance``
+    seven interior points of every face (centroid, order-5 grid) within ``0.95 * tolerance``
     (mm); returns the largest measured distance divided by its share.
 
     The distances are measured, not estimated: the points are projected onto the surface
