@@ -3,11 +3,12 @@
 Rays leave the median skeleton chain in the sagittal plane -- a fan around the root end, the
 dorsal normal along each median edge, a fan around each bend, a fan around the tip -- and the
 surface point on each ray is found by Newton's method on the "effective distance"
-``g(s) = rho / f(o + s d) - rho / V0`` (exactly ``s - rho/V0`` next to a flat sheet, so three to
-five steps converge).  The derivative of the root with respect to the parameters is taken by the
-implicit function theorem: one extra Newton step from the converged (gradient-stopped) point
-with a gradient-stopped slope, ``s* = s0 - g(theta, s0) / g_s(s0)``, whose derivative is exactly
-``-g_theta / g_s``.  Solving with a fixed number of steps keeps it one fused, vmappable kernel.
+``g(s) = rho / f(o + s d) - rho / V0`` (exactly ``s - rho/V0`` next to a flat sheet).  The
+derivative of the root with respect to the parameters is taken by the implicit function
+theorem: one extra Newton step from the converged (gradient-stopped) point with a
+gradient-stopped slope, ``s* = s0 - g(theta, s0) / g_s(s0)``, whose derivative is exactly
+``-g_theta / g_s``.  The loop stops as soon as every ray is on the surface: next to a triangle,
+an edge or a cap the field is exactly ``rho / distance``, so the start is usually the root.
 """
 
 from __future__ import annotations
