@@ -29,7 +29,6 @@ from typing import Any
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import lineax as lx
 import numpy as np
 import optimistix as optx
 
@@ -39,9 +38,9 @@ from jtongue.params import FIELDS, POSITIVE_FIELDS, ShapeParams, host_params, ho
 from jtongue.skeleton import skeleton
 from jtongue.topology import DEFAULT_TOPOLOGY, MIDSAGITTAL_TOPOLOGY, Topology
 
-from ._contour import Contour, extend_ends, prepare_contour
+from ._contour import Contour, extend_ends, prepare_contour, prepare_contours
 from ._init import initial_candidates, initial_candidates_batch, initial_params, tip_reached
-from ._outline import N_RAYS, outline_points, polyline_signed_distance
+from ._outline import N_RAYS, RAY_TOL_MM, outline_points, polyline_signed_distance
 
 #: Fields a fit moves by default: tip position, median lengths and angles, thickness.
 #: Those are what a midsagittal contour determines (see docs/fitting.md: identifiability).
@@ -254,7 +253,7 @@ def _spec(free: tuple[str, ...], symmetric: bool = False, palate: bool = False) 
 
 
 def _transform(spec: _Spec, vec: np.ndarray) -> np.ndarray:
-    vals = np.asarray(vec)[list(spec.free_idx)]
+    vals = np.asarray(vec)[..., list(spec.free_idx)]
     return np.where(spec.is_log, np.log(np.maximum(vals, 1e-300)), vals)
 
 
@@ -400,6 +399,31 @@ def _silent(**_):
     return None
 
 
+class _NormalDampedNewtonDescent(optx.DampedNewtonDescent):
+    """optimistix's damped Newton descent, solved through the normal equations.
+
+    The step solves ``(J^T J + lambda I) dy = J^T r``: the same linear least-squares problem
+    ``[J; sqrt(lambda) I] dy = [r; 0]`` that optimistix hands to a QR factorisation, by a
+    Cholesky factorisation of a (p, p) matrix (p = the free parameters, about ten) instead of
+    a QR of the (n + p, p) damped system (n = a few hundred residuals).  The scaled problem is
+    well conditioned (the prior rows bound J's smallest singular value away from zero), so
+    squaring the condition number costs nothing measurable; the damping only improves it.
+    """
+
+    def step(self, step_size, state):
+        f_info = state.f_info
+        J = f_info.jac.as_matrix()
+        r = f_info.residual
+        pred = step_size > jnp.finfo(step_size.dtype).eps
+        lm = jnp.where(pred, 1 / jnp.where(pred, step_size, 1), jnp.finfo(step_size.dtype).max)
+        A = J.T @ J + lm * jnp.eye(J.shape[1], dtype=J.dtype)
+        L = jnp.linalg.cholesky(A)
+        dy = jax.scipy.linalg.cho_solve((L, True), J.T @ r)
+        ok = jnp.all(jnp.isfinite(dy))
+        return -jnp.where(ok, dy, 0.0), optx.RESULTS.where(
+            ok, optx.RESULTS.successful, optx.RESULTS.singular)
+
+
 class _LevenbergMarquardt(optx.AbstractGaussNewton):
     """optimistix's Levenberg-Marquardt (damped Newton descent in a classical trust region,
     damping = 1 / step size) with the initial step size :data:`LM_INITIAL_STEP`."""
@@ -415,7 +439,7 @@ class _LevenbergMarquardt(optx.AbstractGaussNewton):
         self.rtol = rtol
         self.atol = atol
         self.norm = optx.max_norm
-        self.descent = optx.DampedNewtonDescent(linear_solver=lx.QR())
+        self.descent = _NormalDampedNewtonDescent()
         self.search = _TrustRegion(low_cutoff=LM_CUTOFFS[0], high_cutoff=LM_CUTOFFS[1],
                                    initial_step_size=initial_step_size)
         self.verbose = _silent
@@ -717,41 +741,63 @@ def _problem(contour: Contour, init: ShapeParams, spec: _Spec, palate: Palate | 
              n_target: int, n_dense: int, tip: str = "auto",
              prior_weight: float = PRIOR_WEIGHT, alt: ShapeParams | None = None,
              polyline: tuple[np.ndarray, np.ndarray] | None = None) -> _Problem:
-    T = contour.points
-    C, D = fit_polyline(contour) if polyline is None else polyline
-    n_ext = len(D) - len(C)
-    target = np.zeros((n_target, 2))
-    target[: len(T)] = T
-    target[len(T):] = T[-1]
-    tw = np.zeros(n_target)
-    tw[: len(T)] = contour.weights
-    dense = np.zeros((n_dense, 2))
-    dense[: len(D)] = D
-    dense[len(D):] = D[-1]
-    dmask = np.zeros(n_dense - 1, dtype=bool)
-    dmask[: len(D) - 1] = True
-    rt = C[1] - C[0]
-    tt = C[-1] - C[-2]
-    ends = np.stack([C[0], rt / np.linalg.norm(rt), C[-1], tt / np.linalg.norm(tt)])
-    # foot parameters (in segments of D) of the zones around the true ends
-    seg = float(np.mean(np.linalg.norm(np.diff(C, axis=0), axis=1)))
-    head = n_ext // 2
+    """The solver's data for one contour (see :func:`_problems`)."""
+    stacked = _problems([contour], [init], spec, palate, n_target, n_dense, [tip],
+                        prior_weight, [alt], None if polyline is None else [polyline])
+    return jax.tree_util.tree_map(lambda x: x[0], stacked)
+
+
+def _problems(contours: list, inits: list, spec: _Spec, palate: Palate | None,
+              n_target: int, n_dense: int, tips: list, prior_weight: float = PRIOR_WEIGHT,
+              alts: list | None = None, polylines: list | None = None) -> _Problem:
+    """The solver's data for contours fitted from poses ``inits`` (second poses ``alts``,
+    None: the same), stacked along a leading axis: targets padded to ``n_target`` points,
+    the polylines :func:`fit_polyline` to ``n_dense``."""
+    B = len(contours)
+    if polylines is None:
+        polylines = [fit_polyline(c) for c in contours]
+    target = np.empty((B, n_target, 2))
+    tw = np.zeros((B, n_target))
+    dense = np.empty((B, n_dense, 2))
+    dmask = np.zeros((B, n_dense - 1), dtype=bool)
+    for b, (c, (_, D)) in enumerate(zip(contours, polylines, strict=True)):
+        T = c.points
+        target[b, : len(T)] = T
+        target[b, len(T):] = T[-1]
+        tw[b, : len(T)] = c.weights
+        dense[b, : len(D)] = D
+        dense[b, len(D):] = D[-1]
+        dmask[b, : len(D) - 1] = True
+    # the target's ends and end tangents, and the foot parameters (in segments of D) of the
+    # zones around its true ends
+    Cs = [C for C, _ in polylines]
+    ends = np.array([[C[0], C[1] - C[0], C[-1], C[-1] - C[-2]] for C in Cs])  # (B, 4, 2)
+    for j in (1, 3):
+        ends[:, j] /= np.sqrt(ends[:, j, 0] ** 2 + ends[:, j, 1] ** 2)[:, None]
+    lengths = np.array([[len(C), len(D)] for C, D in polylines])
+    chords = np.concatenate([np.diff(C, axis=0) for C in Cs])
+    first = np.concatenate([[0], np.cumsum(lengths[:-1, 0] - 1)])
+    seg = np.add.reduceat(np.sqrt(chords[:, 0] ** 2 + chords[:, 1] ** 2), first) / (
+        lengths[:, 0] - 1)
+    head = (lengths[:, 1] - lengths[:, 0]) // 2
     zone = END_ZONE_MM / seg
-    end_segments = np.array([head + zone, head + len(C) - 1 - zone])
-    vec = host_vector(init)
-    vec_alt = vec if alt is None else host_vector(alt)
+    end_segments = np.stack([head + zone, head + lengths[:, 0] - 1 - zone], axis=1)
+    vec = np.array([host_vector(p) for p in inits])
+    vec_alt = vec.copy()
+    if alts is not None:
+        for b, a in enumerate(alts):
+            if a is not None:
+                vec_alt[b] = host_vector(a)
     # NumPy leaves: the compiled program takes them as they are (no per-array device dispatch)
-    f64 = np.float64
     return _new_problem(
-        base=vec.astype(f64),
-        z0=_transform(spec, vec).astype(f64),
-        base_alt=vec_alt.astype(f64), z0_alt=_transform(spec, vec_alt).astype(f64),
-        z_neutral=_neutral_z(spec),
-        target=target, target_w=tw, dense=dense, dense_mask=dmask, ends=ends.astype(f64),
-        end_segments=end_segments.astype(f64),
-        tip_free=np.asarray(0.0 if _tip_visible(contour, tip) else 1.0, f64),
-        prior_weight=np.asarray(float(prior_weight), f64),
-        palate=_palate_vector(palate).astype(f64),
+        base=vec, z0=_transform(spec, vec), base_alt=vec_alt, z0_alt=_transform(spec, vec_alt),
+        z_neutral=np.repeat(_neutral_z(spec)[None], B, axis=0),
+        target=target, target_w=tw, dense=dense, dense_mask=dmask, ends=ends,
+        end_segments=end_segments,
+        tip_free=np.array([0.0 if _tip_visible(c, t) else 1.0
+                           for c, t in zip(contours, tips, strict=True)]),
+        prior_weight=np.full(B, float(prior_weight)),
+        palate=np.repeat(_palate_vector(palate)[None].astype(np.float64), B, axis=0),
     )
 
 
@@ -807,7 +853,10 @@ def _check_free(free) -> tuple[str, ...]:
     return tuple(k for k in FIELDS if k in free)  # canonical order: one compile per set
 
 
-def _finish(contour, init, spec, free, out, seconds, tip_visible: bool = True) -> FitResult:
+def _finish(contour, init, spec, free, out, seconds, tip_visible: bool = True,
+            svd: tuple[np.ndarray, np.ndarray] | None = None) -> FitResult:
+    """The :class:`FitResult` of a solve's outputs ``out``; ``svd``: the singular values and
+    right singular vectors of its Jacobian, if already computed."""
     vec, u, outline, d_t, d_m, inside, ray_res, proj_res, J, result, steps, ok, start = (
         np.asarray(x) for x in out)
     if not np.array_equal(start, host_vector(init)):  # the fit started from the other pose
@@ -829,7 +878,7 @@ def _finish(contour, init, spec, free, out, seconds, tip_visible: bool = True) -
     std = {}
     p = len(free)
     if finite:
-        _, sv, vt = np.linalg.svd(J, full_matrices=False)
+        sv, vt = svd if svd is not None else np.linalg.svd(J, full_matrices=False)[1:]
     if finite and n > p:
         sigma2 = float(np.sum(d_t ** 2) / (n - p))
         svals = sv
@@ -844,7 +893,7 @@ def _finish(contour, init, spec, free, out, seconds, tip_visible: bool = True) -
                for i, k in enumerate(free)}
     code = int(result)
     solver_ok = code == 0
-    rays_ok = np.max(ray_res) < 1e-6
+    rays_ok = np.max(ray_res) <= RAY_TOL_MM
     n_far = int(np.sum(proj_res[:n] > PROJECTION_TOL_MM))
     converged = bool(finite and solver_ok and rays_ok and n_far == 0)
     if not finite:
@@ -1131,7 +1180,7 @@ def _fit_contours(batch: list, first: int, init: ShapeParams | None, free: tuple
                   progress: bool = False) -> list[FitResult]:
     """:func:`fit_contours` in this process on checked options; ``batch[k]`` is called
     contour ``first + k`` in messages (a worker's share)."""
-    contours = [prepare_contour(c, name=f"contour {first + i}") for i, c in enumerate(batch)]
+    contours = prepare_contours(batch, [f"contour {first + i}" for i in range(len(batch))])
     # initial poses from the contours keep the default (symmetric) lateral fields
     spec = _spec(free, init is None or is_symmetric(init), palate is not None)
     nt = _bucket(max(len(c.points) for c in contours))
@@ -1191,7 +1240,7 @@ def _fit_contours(batch: list, first: int, init: ShapeParams | None, free: tuple
                 i, h = idx[k], hidden[k]
                 alts[h][i], inits[h][i] = alt, ref
                 starts[k] = (ref, alt)
-        chunk, poses = [], []
+        poses, alt_poses = [], []
         for k, (i, st) in enumerate(items):
             if st in (FIRST, RETRY):
                 pose, alt = starts[k] if init is None else (init, None)
@@ -1202,25 +1251,31 @@ def _fit_contours(batch: list, first: int, init: ShapeParams | None, free: tuple
             else:
                 pose, alt = restart_pose[hidden[k]][i], None
             poses.append(pose)
-            chunk.append(_problem(contours[i], pose, spec, palate, nt, nd, mode[k], alt=alt,
-                                  polyline=polylines[i]))
-        if queued and len(chunk) == 1:  # the single-fit program: a quarter of the lanes
-            return items, [_run("one", spec, chunk[0], solver, max_steps)], (poses, mode, True)
+            alt_poses.append(alt)
+        # padding rows repeat the last real one (never solved in a queue)
+        q = len(items)
+        if queued and q > 1:
+            q = next(k for k in QUEUE_SIZES if k >= len(items))
+        elif not queued:
+            q = size
+        stacked = _problems([contours[i] for i in idx], poses, spec, palate, nt, nd, mode,
+                            alts=alt_poses, polylines=[polylines[i] for i in idx])
+        if q > len(items):
+            rows = np.minimum(np.arange(q), len(items) - 1)
+            stacked = jax.tree_util.tree_map(lambda x: x[rows], stacked)
+        if queued and len(items) == 1:  # the single-fit program: a quarter of the lanes
+            one = jax.tree_util.tree_map(lambda x: x[0], stacked)
+            return items, [_run("one", spec, one, solver, max_steps)], (poses, mode, True)
         if queued:
-            q = next(k for k in QUEUE_SIZES if k >= len(chunk))
-            chunk = chunk + [chunk[-1]] * (q - len(chunk))  # padding, never solved
-            stacked = jax.tree_util.tree_map(lambda *xs: np.stack(xs), *chunk)
             job = (stacked, np.asarray(len(idx)), np.asarray(max_steps))
             parts = [_run("queue", spec, job, solver, None)]  # asynchronous
             return items, parts, (poses, mode, False)
-        chunk = chunk + [chunk[-1]] * (size - len(chunk))  # padding lanes repeat a real one
         parts = []
         for d, dev in enumerate(jax.devices()):
-            stacked = jax.tree_util.tree_map(lambda *xs: np.stack(xs),
-                                             *chunk[d * per:(d + 1) * per])
+            share = jax.tree_util.tree_map(lambda x, d=d: x[d * per:(d + 1) * per], stacked)
             if n_dev > 1:
-                stacked = jax.device_put(stacked, dev)
-            part = _run("batch", spec, stacked, solver, max_steps)  # asynchronous
+                share = jax.device_put(share, dev)
+            part = _run("batch", spec, share, solver, max_steps)  # asynchronous
             if serial:
                 jax.block_until_ready(part)
             parts.append(part)
@@ -1233,9 +1288,15 @@ def _fit_contours(batch: list, first: int, init: ShapeParams | None, free: tuple
         else:
             out = [np.concatenate([np.asarray(p[k]) for p in parts])
                    for k in range(len(parts[0]))]
+        # the Jacobians' SVDs in one call (their padding rows are zero, so the singular
+        # values and vectors are those of the contours' own rows)
+        J = out[8][: len(items)]
+        good = np.all(np.isfinite(J), axis=(1, 2))
+        _, sv, vt = np.linalg.svd(np.where(good[:, None, None], J, 0.0), full_matrices=False)
         for lane, (i, st) in enumerate(items):
             one = tuple(x[lane] for x in out)
-            r = _finish(contours[i], poses[lane], spec, free, one, 0.0, mode[lane] == "visible")
+            r = _finish(contours[i], poses[lane], spec, free, one, 0.0, mode[lane] == "visible",
+                        svd=(sv[lane], vt[lane]) if good[lane] else None)
             h = hidden_stage[st]
             if st in (FIRST, RETRY):
                 results[h][i] = r

@@ -20,13 +20,11 @@ starts from whichever of the two poses has the lower loss.
 
 from __future__ import annotations
 
-import math
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jtongue.params import FIELDS, ShapeParams, host_params, host_vector
+from jtongue.params import FIELDS, POSITIVE_FIELDS, ShapeParams, host_params, host_vector
 
 
 def _resample(P: np.ndarray, n: int) -> np.ndarray:
@@ -315,29 +313,31 @@ def _grid_chains(denses, t: float, tips=None) -> np.ndarray:
     return C[rows[:, None], np.stack([i_tip, i1, i2, i_root], axis=1)]
 
 
-def _chain_params(chain: np.ndarray, t: float, base: ShapeParams) -> ShapeParams:
-    v0, v1, v2, v3 = chain
-
-    def angle(a, b):  # orientation of edge a -> b from -x, up positive
-        d = b - a
-        return math.atan2(d[1], -d[0])
-
-    t1, t2, t3 = angle(v0, v1), angle(v1, v2), angle(v2, v3)
+def _chain_params(chains: np.ndarray, t: np.ndarray, base: ShapeParams) -> list[ShapeParams]:
+    """Parameters of median chains ``chains`` (B, 4, 2), tip first, with thicknesses ``t``
+    (B,): the tip position, segment lengths and bend angles, ``V0 = rho / t``, the other
+    fields from ``base``."""
+    d = chains[:, 1:] - chains[:, :-1]  # (B, 3, 2) edges tip -> root
+    theta = np.arctan2(d[..., 1], -d[..., 0])  # orientation from -x, up positive
 
     def wrap(x):
-        return (x + math.pi) % (2 * math.pi) - math.pi
+        return (x + np.pi) % (2 * np.pi) - np.pi
 
-    vec = host_vector(base)  # not base.replace: equinox's bound methods are slow
-    vec[_CHAIN_INDEX] = (
-        v0[0], v0[1], 0.0, vec[_RHO] / t, np.linalg.norm(v1 - v0), np.linalg.norm(v2 - v1),
-        np.linalg.norm(v3 - v2), t1, wrap(t1 - t2), wrap(t2 - t3))
-    return host_params(vec)
+    vecs = np.repeat(host_vector(base)[None], len(chains), axis=0)
+    vecs[:, _CHAIN_INDEX] = np.column_stack([
+        chains[:, 0, 0], chains[:, 0, 1], np.zeros(len(chains)), vecs[:, _RHO] / t,
+        np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2), theta[:, 0], wrap(theta[:, 0] - theta[:, 1]),
+        wrap(theta[:, 1] - theta[:, 2])])
+    ok = np.all(np.isfinite(vecs), axis=1) & np.all(vecs[:, _POSITIVE_INDEX] > 0, axis=1)
+    # checked here for all of them at once; a bad one is checked again to name its field
+    return [host_params(v, validate=not good) for v, good in zip(vecs, ok, strict=True)]
 
 
 #: Where :func:`_chain_params` writes its fields in the parameter vector.
 _CHAIN_INDEX = np.array([FIELDS.index(k) for k in
                          ("x0", "y0", "z0", "V0", "l1", "l2", "l3", "a1", "a2", "a3")])
 _RHO = FIELDS.index("rho")
+_POSITIVE_INDEX = np.array([FIELDS.index(k) for k in POSITIVE_FIELDS])
 
 
 def initial_candidates(dense: np.ndarray, *, base: ShapeParams | None = None,
@@ -361,8 +361,9 @@ def initial_candidates_batch(denses, *, base: ShapeParams | None = None,
     pts = np.stack([_resample(d, 60) for d in denses])
     starts = np.broadcast_to(t * np.asarray(_THICKNESS_STARTS), (len(denses), 3))
     refined, t_fit = _refine_chains(chains, starts, pts, fit_thickness=fit_thickness)
-    return [(_chain_params(g, t, base), _chain_params(c, tf if fit_thickness else t, base))
-            for g, c, tf in zip(chains, refined, t_fit, strict=True)]
+    geometric = _chain_params(chains, np.full(len(chains), t), base)
+    fitted = _chain_params(refined, t_fit if fit_thickness else np.full(len(chains), t), base)
+    return list(zip(geometric, fitted, strict=True))
 
 
 def initial_params(dense: np.ndarray, *, base: ShapeParams | None = None,

@@ -28,8 +28,11 @@ from jtongue.topology import DEFAULT_TOPOLOGY, Topology
 RAY_COUNTS = (10, 16, 6, 14, 6, 12, 12)
 N_RAYS = int(sum(RAY_COUNTS))
 _NEWTON_STEPS = 6
-#: |g| (mm) below which, on every ray, the Newton iteration stops early.
-_RAY_EXIT_MM = 1e-10
+#: |g| (mm) below which, on every ray, the Newton iteration stops.  The outline point is one
+#: more Newton step from there (the implicit-derivative step below), which squares the error:
+#: about 1e-9 mm from a residual of 1e-4 mm (g is linear next to a primitive and curves on the
+#: scale of millimetres between them).  A fit whose rays end above it is not converged.
+RAY_TOL_MM = 1e-4
 
 
 def _normal(d):
@@ -106,16 +109,17 @@ def outline_points(P: jnp.ndarray, rho, V0, topo: Topology = DEFAULT_TOPOLOGY,
 
     def more(carry):
         _, _, g, _, i = carry
-        return (i == 0) | ((i <= _NEWTON_STEPS) & (jnp.max(jnp.abs(g)) > _RAY_EXIT_MM))
+        return (i == 0) | ((i <= _NEWTON_STEPS) & (jnp.max(jnp.abs(g)) > RAY_TOL_MM))
 
     # Up to _NEWTON_STEPS updates, each pass evaluating g and its slope at the current iterate
     # (one copy of the kernel in the program).  The loop ends at the first iterate where every
-    # ray is on the surface to _RAY_EXIT_MM: next to a triangle, an edge or a cap the field is
+    # ray is on the surface to RAY_TOL_MM: next to a triangle, an edge or a cap the field is
     # exactly rho / distance (the edge and vertex charges cancel the neighbours' rims), so the
     # start s = rho / V0 usually is the root and one pass suffices.
     s0 = jnp.full(o.shape[0], 1.0) * tc
     _, s, g_c, gs, _ = jax.lax.while_loop(more, step, (s0, s0, s0, s0, jnp.asarray(0)))
-    # implicit-function derivative (closed-form field derivatives); value unchanged
+    # one more Newton step, whose derivative is the implicit-function one (closed-form field
+    # derivatives, gradient-stopped slope)
     ray_pts = _lift(o + s[:, None] * d)
     if extra is None:
         f_rays = field_analytic(P, rho, ray_pts, topo)
@@ -141,20 +145,29 @@ SEARCH_STRIDE = 8
 def _nearest_segment(qs, ls, mask):
     """Index (N,) of the nearest segment of polyline ``ls`` (M, 2) to every point ``qs``.
 
-    Written per coordinate, so the (N, segments) search is one fused elementwise pass.
+    ``ls`` is one line for all points (1, M, 2) or one per point (N, M, 2).  Written per
+    coordinate with the segments on the major axis, and as two plain reductions (the smallest
+    squared distance, then the first segment that has it, as ``argmin``): XLA's CPU backend
+    runs an ``argmin`` (a reduction of value-index pairs) over the minor axis as a scalar loop,
+    which took twice as long here.
     """
     ax, ay = ls[..., :-1, 0], ls[..., :-1, 1]
     bx, by = ls[..., 1:, 0] - ax, ls[..., 1:, 1] - ay
     inv_L2 = 1.0 / jnp.maximum(bx * bx + by * by, 1e-18)
-    rx = qs[:, 0:1] - ax
-    ry = qs[:, 1:2] - ay
+    # (segments, N): the reductions below run over the major axis
+    rx = qs[None, :, 0] - jnp.moveaxis(ax, -1, 0)
+    ry = qs[None, :, 1] - jnp.moveaxis(ay, -1, 0)
+    bx, by, inv_L2 = (jnp.moveaxis(v, -1, 0) for v in (bx, by, inv_L2))
     t = jnp.clip((rx * bx + ry * by) * inv_L2, 0.0, 1.0)
     dx = rx - t * bx
     dy = ry - t * by
     d2 = dx * dx + dy * dy
     if mask is not None:
-        d2 = jnp.where(mask, d2, jnp.inf)
-    return jnp.argmin(d2, axis=-1)
+        d2 = jnp.where(jnp.moveaxis(mask, -1, 0), d2, jnp.inf)
+    best = jnp.min(d2, axis=0)
+    iota = jnp.arange(d2.shape[0], dtype=jnp.int32).reshape((-1,) + (1,) * (d2.ndim - 1))
+    # (a NaN distance matches nothing: the last segment then, an index in range)
+    return jnp.min(jnp.where(d2 <= best, iota, d2.shape[0] - 1), axis=0)
 
 
 def polyline_signed_distance(q: jnp.ndarray, line: jnp.ndarray, mask=None):

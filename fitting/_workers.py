@@ -21,6 +21,8 @@ import threading
 import warnings
 from pathlib import Path
 
+import numpy as np
+
 _ROOT = Path(__file__).resolve().parent.parent
 _POOL: list[_Worker] = []
 _LOCK = threading.Lock()
@@ -111,6 +113,8 @@ def fit_in_workers(batch: list, workers: int, options: dict, progress: bool) -> 
                         reply = worker.call((batch[a:b], a, options))
                     except WorkerError as e:
                         reply = ("error", e, [])
+                    if reply[0] == "ok":  # here, while the other workers are still fitting
+                        reply = ("ok", _unpack(reply[1]), reply[2])
                     done.put((a, b, *reply))
                     if reply[0] == "error":
                         stop.set()  # no new shares: the first error is raised
@@ -149,7 +153,7 @@ def fit_in_workers(batch: list, workers: int, options: dict, progress: bool) -> 
             raise value
     results = []
     for a, _ in shares:
-        results.extend(_unpack(r) for r in replies[a][1])
+        results.extend(replies[a][1])
     return results
 
 
@@ -158,23 +162,44 @@ def fit_in_workers(batch: list, workers: int, options: dict, progress: bool) -> 
 _PARAM_FIELDS = ("params", "initial_params")
 
 
-def _pack(result) -> dict:
+def _pack(results: list) -> dict:
+    """A share's results as one table: per field, the arrays of all results concatenated (and
+    their lengths), or the list of values.  Pickling a few long arrays costs far less than
+    pickling many short ones."""
     from jtongue.params import host_vector
 
-    fields = dict(vars(result))
-    for k in _PARAM_FIELDS:
-        fields[k] = host_vector(fields[k])
-    return fields
+    rows = [dict(vars(r)) for r in results]
+    for row in rows:
+        for k in _PARAM_FIELDS:
+            row[k] = host_vector(row[k])
+    table = {}
+    for k in rows[0] if rows else ():
+        vals = [row[k] for row in rows]
+        if all(isinstance(v, np.ndarray) and v.ndim >= 1 for v in vals) and len(
+                {(v.dtype, v.shape[1:]) for v in vals}) == 1:
+            table[k] = ("arrays", np.concatenate(vals), [len(v) for v in vals])
+        else:
+            table[k] = ("values", vals)
+    return {"n": len(rows), "fields": table}
 
 
-def _unpack(fields: dict):
+def _unpack(packed: dict) -> list:
+    """The results of :func:`_pack`'s table."""
     from jtongue.params import host_params
 
     from ._fit import FitResult
 
+    n = packed["n"]
+    cols = {}
+    for k, entry in packed["fields"].items():
+        if entry[0] == "arrays":
+            cols[k] = np.split(entry[1], np.cumsum(entry[2])[:-1]) if n else []
+        else:
+            cols[k] = entry[1]
     for k in _PARAM_FIELDS:
-        fields[k] = host_params(fields[k], validate=False)
-    return FitResult(**fields)
+        if k in cols:
+            cols[k] = [host_params(v, validate=False) for v in cols[k]]
+    return [FitResult(**{k: cols[k][i] for k in cols}) for i in range(n)]
 
 
 def _serve() -> None:
@@ -193,7 +218,7 @@ def _serve() -> None:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
-                reply = ("ok", [_pack(r) for r in _fit_contours(batch, first, **options)])
+                reply = ("ok", _pack(_fit_contours(batch, first, **options)))
             except Exception as e:  # noqa: BLE001 - handed to the caller, who raises it
                 reply = ("error", e)
         notes = [(str(w.message), w.category) for w in caught]
