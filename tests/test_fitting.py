@@ -291,6 +291,63 @@ def test_contour_in_cm_warns_about_units_and_duplicates_are_dropped():
     assert any("repeated" in str(w.message) for w in rec)
 
 
+def test_contours_prepared_together_equal_those_prepared_one_by_one():
+    """fit_contours prepares a batch's contours together (the splines' recurrences stepped as
+    arrays, the dense samples from one table): the same contours, bit for bit, as one by one,
+    for contours of different lengths, either direction; the spline is the natural cubic."""
+    from scipy.interpolate import CubicSpline
+
+    from fitting._contour import _BATCH_SPLINES, natural_cubic_spline, prepare_contours
+
+    seq = list(data_synthetic.vowel_sequence(12)[0])
+    rng = np.random.default_rng(4)
+    batch = [c[: int(rng.integers(30, len(c) + 1))] for c in seq] + [seq[0][::-1], seq[1][::4]]
+    assert len(batch) >= _BATCH_SPLINES
+    together = prepare_contours(batch, [f"contour {i}" for i in range(len(batch))])
+    for c, t in zip(batch, together, strict=True):
+        one = fitting.prepare_contour(c)
+        assert one.reversed == t.reversed
+        for field in ("points", "weights", "dense"):
+            assert np.array_equal(getattr(one, field), getattr(t, field)), field
+    P = together[3].points
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))])
+    u = np.linspace(-2.0, s[-1] + 2.0, 400)  # beyond the ends too: the end pieces continued
+    np.testing.assert_allclose(natural_cubic_spline(s, P, u),
+                               CubicSpline(s, P, bc_type="natural")(u), atol=1e-10)
+
+
+def test_quick_self_intersection_test_agrees_with_the_pairwise_one():
+    """Contours that wind once round the middle of their end chord skip the pairwise crossing
+    test; on polylines that do and do not cross (random walks, spirals past a full turn,
+    reversed and noisy contours) the answer is the pairwise test's."""
+    from fitting import _contour
+
+    def pairwise(P):
+        quick = _contour._turns_once_around
+        _contour._turns_once_around = lambda P, c: False
+        try:
+            return _contour._segments_intersect(P)
+        finally:
+            _contour._turns_once_around = quick
+
+    rng = np.random.default_rng(7)
+    cases = []
+    for c in data_synthetic.vowel_sequence(8)[0]:
+        cases += [c, c[::-1], c + rng.normal(0, 0.5, c.shape)]
+    for _ in range(300):
+        n = int(rng.integers(4, 40))
+        cases.append(np.cumsum(rng.normal(0, 5, (n, 2)), axis=0))
+        t = np.sort(rng.uniform(0, rng.uniform(0.5, 8.0), n))
+        r = rng.uniform(10, 40) + rng.normal(0, rng.uniform(0, 4), n)
+        cases.append(np.column_stack([r * np.cos(t), r * np.sin(t)]))
+    quick = [_contour._turns_once_around(P, 0.5 * (P[0] + P[-1])) for P in cases]
+    assert 50 < sum(quick) < len(cases) - 50  # both paths are exercised
+    crossing = [pairwise(P) is not None for P in cases]
+    assert sum(crossing) > 50
+    for P in cases:
+        assert _contour._segments_intersect(P) == pairwise(P)
+
+
 def test_levenberg_marquardt_starts_from_the_documented_damping():
     """The solver is optimistix's Levenberg-Marquardt with the initial step size and the trust
     region ratios of docs/fitting.md (Solvers); this fails if optimistix's trust-region state
