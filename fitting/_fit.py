@@ -141,8 +141,8 @@ class FitResult:
     tip_visible : bool
         Whether the fit took the contour to reach the tip (the model's tip ends where the
         contour ends) or not (model points past the anterior end are not pulled on).  With
-        ``tip="auto"`` a fit that assumed a visible tip and ended well above the noise is
-        solved again without it (see :data:`TIP_SWITCH_FACTOR`).
+        ``tip="auto"`` a fit that ended well above the noise is solved again with the other
+        tip hypothesis (see :data:`TIP_SWITCH_FACTOR`).
     """
 
     params: ShapeParams
@@ -956,26 +956,37 @@ TIP_RETRY_FACTOR = 1.2
 SPARSE_SPACING_MM = 2.5
 
 
-def _wants_tip_retry(r: FitResult, contour: Contour) -> bool:
-    if _needs_restart(r, TIP_RETRY_FACTOR):
-        return True
+def _wants_tip_retry(r: FitResult, contour: Contour, seen: bool = True) -> bool:
+    """Whether ``tip="auto"`` tries the other tip hypothesis after the fit ``r`` of the one the
+    contour reads as (``seen``: reaching the tip).
+
+    Read as reaching the tip: when the fit ends above :data:`TIP_RETRY_FACTOR` times its noise
+    estimate, and always for a sparse contour (whose noise estimate cannot tell a misfit from
+    noise).  Read as stopping short of it: when the fit ends above that factor and the contour
+    is not sparse (a noisy contour that does reach the tip can read as stopping short, and a
+    fit without the tip can end in a wrong minimum that the fit with it avoids).
+    """
     n = len(contour.points)
-    return contour.arc_length / max(n - 1, 1) > SPARSE_SPACING_MM
-#: The fit without the tip is then solved once more with the tip held, from its own result (it
-#: may only have found the way out of a wrong minimum); the fit without the tip is kept when it
-#: converged and its two-sided RMS is at least this factor lower than the better fit with the
-#: tip held.  (Not only when it reaches the noise: a drawn outline is all but noiseless, and its
-#: misfit is the model's.)
+    sparse = contour.arc_length / max(n - 1, 1) > SPARSE_SPACING_MM
+    if seen:
+        return sparse or _needs_restart(r, TIP_RETRY_FACTOR)
+    return not sparse and _needs_restart(r, TIP_RETRY_FACTOR)
+#: The contour is then solved once more as it reads, from the other hypothesis's result (that
+#: fit may only have found the way out of a wrong minimum); the other hypothesis is kept when
+#: its fit converged and its two-sided RMS is at least this factor lower than the better fit
+#: of the contour as it reads.  (Not only when it reaches the noise: a drawn outline is all but
+#: noiseless, and its misfit is the model's.)
 TIP_SWITCH_FACTOR = 1.25
 
 
-def _tip_choice(seen: FitResult, hidden: FitResult) -> FitResult:
-    """The fit with a visible tip, or the one without when it explains the contour clearly
-    better (see :data:`TIP_SWITCH_FACTOR`), with the solves of both counted."""
-    switch = hidden.converged and TIP_SWITCH_FACTOR * hidden.rms_mm < seen.rms_mm
-    best = hidden if switch else seen
-    best.starts = seen.starts + hidden.starts
-    best.seconds = seen.seconds + hidden.seconds
+def _tip_choice(as_read: FitResult, other: FitResult) -> FitResult:
+    """The fit of the tip hypothesis the contour reads as, or that of the other when it explains
+    the contour clearly better (see :data:`TIP_SWITCH_FACTOR`), with the solves of both
+    counted."""
+    switch = other.converged and TIP_SWITCH_FACTOR * other.rms_mm < as_read.rms_mm
+    best = other if switch else as_read
+    best.starts = as_read.starts + other.starts
+    best.seconds = as_read.seconds + other.seconds
     return best
 
 
@@ -1046,7 +1057,9 @@ def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
         ``tip="auto"``, a fit that took the tip as visible and ends above
         :data:`TIP_RETRY_FACTOR` times its noise (or whose points lie more than
         :data:`SPARSE_SPACING_MM` apart on average) is also solved as a contour without the
-        tip (see :data:`TIP_SWITCH_FACTOR`); ``tip_visible`` says which the result holds.
+        tip, and a fit that took it as missing and ends above that factor (points no more
+        than that apart) is also solved with the tip held (see :data:`TIP_SWITCH_FACTOR`);
+        ``tip_visible`` says which the result holds.
 
     Raises
     ------
@@ -1086,17 +1099,20 @@ def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
             result = _better(result, solve(other, None, tip_mode))
         return result
 
-    result = solve_auto(init, alt, "visible" if seen else "missing")
-    if tip == "auto" and seen and _wants_tip_retry(result, contour):
-        # the contour may stop where the blade already curls down: try it without the tip
+    as_read = "visible" if seen else "missing"
+    result = solve_auto(init, alt, as_read)
+    if tip == "auto" and _wants_tip_retry(result, contour, seen):
+        # the other tip hypothesis: a contour that stops where the blade already curls down
+        # reads as reaching the tip; a noisy one that reaches it can read as stopping short
+        other = "missing" if seen else "visible"
         if given is None:
-            h_alt, h_init = _candidates(contour, free, "missing")
+            o_alt, o_init = _candidates(contour, free, other)
         else:
-            h_alt, h_init = None, given
-        hidden = solve_auto(h_init, h_alt, "missing")
-        if hidden.converged:  # the tip held again, from the fit without it
-            result = _better(result, solve(hidden.params, None, "visible"))
-        result = _tip_choice(result, hidden)
+            o_alt, o_init = None, given
+        retry = solve_auto(o_init, o_alt, other)
+        if retry.converged:  # the contour as it reads again, from the other fit's result
+            result = _better(result, solve(retry.params, None, as_read))
+        result = _tip_choice(result, retry)
     return result
 
 
@@ -1208,19 +1224,20 @@ def _fit_contours(batch: list, first: int, init: ShapeParams | None, free: tuple
     # (jax 0.10), so there each device's share is finished before the next one is started.
     serial = n_dev > 1 and jax.default_backend() == "cpu"
     seen = [_tip_visible(c, tip) for c in contours]
-    # per pass (False: as the contours read, True: the retry without the tip) the candidate
+    # per pass (False: the tip hypothesis the contour reads as, True: the other) the candidate
     # poses, the pose the fit started from and the results
     inits = {False: [None] * n, True: [None] * n}
     alts = {False: [None] * n, True: [None] * n}
     results = {False: [None] * n, True: [None] * n}
 
     # Every contour goes through its own stages (see fit_contour): the first solve, a
-    # restart from the other candidate pose, the retry without the tip (tip="auto") with its
-    # own restart, and the fit with the tip held from the retry's result.  Each round solves
-    # the next stages of every contour that has any, so stages of different contours (one's
-    # restart, another's retry) share a queue.  A first fit that needs a restart and may need
-    # the retry has both in the next round: the retry does not depend on the restart, only
-    # whether it is used does (decided as in fit_contour, from the better of the two).
+    # restart from the other candidate pose, the retry with the other tip hypothesis
+    # (tip="auto") with its own restart, and the fit as read again from the retry's result
+    # (HELD).  Each round solves the next stages of every contour that has any, so stages of
+    # different contours (one's restart, another's retry) share a queue.  A first fit that
+    # needs a restart and may need the retry has both in the next round: the retry does not
+    # depend on the restart, only whether it is used does (decided as in fit_contour, from
+    # the better of the two).
     FIRST, RESTART, RETRY, RETRY_RESTART, HELD = range(5)
     hidden_stage = (False, False, True, True, False)
 
@@ -1228,7 +1245,8 @@ def _fit_contours(batch: list, first: int, init: ShapeParams | None, free: tuple
         """Start solving ``items`` ((contour, stage) pairs, at most one chunk)."""
         idx = [i for i, _ in items]
         hidden = [hidden_stage[st] for _, st in items]
-        mode = ["missing" if h or not seen[i] else "visible"
+        # pass True holds the other tip hypothesis than the contour reads as
+        mode = ["visible" if seen[i] != h else "missing"
                 for i, h in zip(idx, hidden, strict=True)]
         fresh = [k for k, (_, st) in enumerate(items) if st in (FIRST, RETRY)]
         starts = {}
@@ -1302,12 +1320,11 @@ def _fit_contours(batch: list, first: int, init: ShapeParams | None, free: tuple
                 results[h][i] = r
                 if bar is not None and st == FIRST:
                     bar.update(1)
-            else:  # a restart, or the tip held: the better of the two
+            else:  # a restart, or the fit as read from the retry's result: the better
                 results[h][i] = _better(results[h][i], r)
 
-    def wants_retry(i):  # the contour may stop where the blade already curls down
-        return (tip == "auto" and seen[i]
-                and _wants_tip_retry(results[False][i], contours[i]))
+    def wants_retry(i):  # the other tip hypothesis (see fit_contour)
+        return tip == "auto" and _wants_tip_retry(results[False][i], contours[i], seen[i])
 
     def restart_from(i, h):
         """The other candidate pose when the fit of pass ``h`` ends badly, else None."""
@@ -1321,7 +1338,7 @@ def _fit_contours(batch: list, first: int, init: ShapeParams | None, free: tuple
     def after_retry(i):
         if restart_from(i, True) is not None:
             return [(i, RETRY_RESTART)]
-        return [(i, HELD)] if results[True][i].converged else []  # the tip held again
+        return [(i, HELD)] if results[True][i].converged else []  # as read, from the retry
 
     def advance(items):
         """The next stages after a round that solved ``items``."""

@@ -182,6 +182,38 @@ def test_a_contour_cut_where_the_blade_curls_down_is_fitted_without_the_tip():
         assert r.to_dict()["tip_visible"] is False
 
 
+def _noisy_short_of_the_tip(seed, noise_seed):
+    """The model contour of ``random_params(seed)`` without its last 5 and first 10 mm of arc,
+    every second point, 0.5 mm noise."""
+    c = data_synthetic.model_contour(data_synthetic.random_params(seed))
+    s = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(c, axis=0), axis=1))])
+    c = c[(s >= 10.0) & (s <= s[-1] - 5.0)][::2]
+    return c + np.random.default_rng(noise_seed).normal(0.0, 0.5, c.shape)
+
+
+def test_noisy_contours_read_as_stopping_short_are_tried_with_the_tip_held():
+    """At 0.5 mm noise these contours, which stop 5 mm before the tip where the blade curls
+    down, read as stopping short of it.  Fitted that way alone, both end in a wrong minimum
+    (a thick, straight blade that leaves the curl 2-3 mm off: 0.60 and 0.69 mm at noise
+    estimates of 0.49 and 0.53 mm).  ``tip="auto"`` sees the fit end above TIP_RETRY_FACTOR
+    times its noise, fits the contour with the tip held, and solves it once more without the
+    tip from that fit, which reaches the noise; single and in a batch alike."""
+    from fitting._contour import prepare_contour
+    from fitting._fit import TIP_RETRY_FACTOR, tip_is_visible
+
+    contours = [_noisy_short_of_the_tip(1040, 1), _noisy_short_of_the_tip(1042, 1)]
+    batch = fitting.fit_contours(contours)
+    for c, b in zip(contours, batch, strict=True):
+        assert not tip_is_visible(prepare_contour(c))  # reads as stopping short of the tip
+        alone = fitting.fit_contour(c, tip="missing")
+        assert alone.rms_mm > TIP_RETRY_FACTOR * alone.noise_mm
+        r = fitting.fit_contour(c)
+        assert r.converged and r.starts >= 3
+        assert r.rms_mm < 1.0 * r.noise_mm and r.rms_mm < 0.85 * alone.rms_mm
+        assert b.rms_mm == pytest.approx(r.rms_mm, rel=1e-6)
+        assert b.tip_visible == r.tip_visible and b.starts == r.starts
+
+
 def test_drawn_outlines_follow_the_drawing_past_an_ambiguous_tip():
     """The clean figure-4 drawing of UW (digitised, all but noiseless): with its tip held at the
     drawn end the fit ends at 0.72 mm; read as a contour without the tip it follows the drawing
