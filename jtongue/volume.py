@@ -30,7 +30,6 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 
 from .field import field_from_skeleton
 from .mesh import Mesh, tessellate
@@ -82,6 +81,8 @@ def _grid_for(P: np.ndarray, offset_mm: float):
 
 @jax.jit
 def _solve_log_v0(f, rho, cell_volume, width, target, y_init):
+    import optimistix as optx  # here: importing jtongue does not pay for it
+
     def residual(y, args):
         est = _estimate_from_field(f, rho, jnp.exp(y), cell_volume, width)
         return jnp.log(est + 1e-30) - jnp.log(target)
