@@ -10,6 +10,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))  # numpy_reference lives with the tests
 
+import jtongue  # noqa: E402
+
+jtongue.configure()  # float64 and the persistent compilation cache, as the tests run
+
 
 def timeit(fn, *, repeat: int = 7, warmup: int = 1) -> float:
     """Median wall time of ``fn()`` in seconds after ``warmup`` calls."""

@@ -17,9 +17,8 @@ import time
 import numpy as np
 
 import jtongue
-from jtongue.animate import DEFAULT_SPACING_MM, animate, pass1
+from jtongue.animation import DEFAULT_SPACING_MM, FrameRenderer, VideoWriter, animate, pass1
 from jtongue.coarticulation import coarticulate
-from jtongue.render_video import FrameRenderer, VideoWriter
 from jtongue.speech import Timeline
 
 # A 3.0 s utterance: 30 segments of 0.1 s through vowels and consonants of every place.

@@ -14,8 +14,7 @@ import numpy as np
 
 import jtongue
 from _common import table, timeit
-from jtongue.field import field_from_skeleton, field_from_skeleton_compact
-from jtongue.topology import DEFAULT_TOPOLOGY
+from jtongue.model import DEFAULT_TOPOLOGY, field_from_skeleton, field_from_skeleton_compact
 
 import numpy_reference as ref
 

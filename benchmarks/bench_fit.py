@@ -37,7 +37,7 @@ from fitting._fit import (
     tip_is_visible,
 )
 from fitting._outline import RAY_COUNTS
-from jtongue.params import FIELDS, POSITIVE_FIELDS
+from jtongue.model import FIELDS, POSITIVE_FIELDS
 
 import numpy_reference as ref
 

@@ -33,8 +33,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 import jtongue
-from jtongue.mesh import _eval_grad
-from jtongue.params import write_text_atomic
+from jtongue._io import write_text_atomic
+from jtongue.tessellate._mesh import _eval_grad
 
 REFERENCE_SPACING_MM = 0.25
 MC_SPACINGS_MM = (4.0, 3.0, 2.0, 1.5, 1.0, 0.7, 0.5)

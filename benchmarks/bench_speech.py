@@ -15,8 +15,7 @@ import time
 
 import numpy as np
 
-from jtongue.coarticulation import coarticulate, frame_times, plan
-from jtongue.coarticulation.tongue import default_targets
+from jtongue.coarticulation import coarticulate, default_targets, frame_times, plan
 from jtongue.speech import espeak_available, from_text
 
 TEXT = "The tongue moves quickly behind the teeth, then throws popcorn around the palate."

@@ -18,15 +18,14 @@ import numpy as np
 
 import jtongue
 from jtongue import Palate, ShapeParams, presets
-from jtongue.penetration import correct_skeleton, project_into
-from jtongue.volume import (
+from jtongue.geometry import (
     ESTIMATE_SCALE,
-    _grid_field,
-    _grid_for,
-    _solve_log_v0,
+    correct_skeleton,
     mesh_volume,
+    project_into,
     solve_volume,
 )
+from jtongue.geometry._volume import _grid_field, _grid_for, _solve_log_v0
 
 
 def frames(n: int) -> dict[str, ShapeParams]:

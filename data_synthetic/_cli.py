@@ -48,7 +48,7 @@ def _synth(args: argparse.Namespace) -> int:
 
 
 def _digitize(args: argparse.Namespace) -> int:
-    from jtongue.params import write_text_atomic
+    from jtongue._io import write_text_atomic
 
     from .digitize import trace
     from .outlines import arc_length

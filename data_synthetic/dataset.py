@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jtongue.params import write_bytes_atomic, write_text_atomic
+from jtongue._io import write_bytes_atomic, write_text_atomic
 
 from .degrade import apply_raster, degrade_sidecar, random_degradation
 from .outlines import VOWEL_ORDER

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 import jtongue
-from jtongue.params import FIELDS, ShapeParams
+from jtongue.model import FIELDS, ShapeParams
 
 #: Half-width of the uniform perturbation of each field around the base parameters, in the
 #: field's unit (mm or rad; rho and V0 are relative, see :data:`RELATIVE_FIELDS`).  The ranges

@@ -33,8 +33,8 @@ def _positive_int(text: str) -> int:
 def cmd_fit(args: argparse.Namespace) -> int:
     _check_out(args.out, (".json",), "the params file")
     _check_out(args.plot, (".png",), "the plot")
-    from jtongue.palate import Palate
-    from jtongue.params import write_text_atomic
+    from jtongue._io import write_text_atomic
+    from jtongue.geometry import Palate
 
     from . import fit_contour, fit_contours
     from .io import read_contour

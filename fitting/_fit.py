@@ -30,11 +30,20 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jtongue.field import field_and_gradient_from_skeleton, field_from_skeleton_compact
-from jtongue.palate import Palate
-from jtongue.params import FIELDS, POSITIVE_FIELDS, ShapeParams, host_params, host_vector
-from jtongue.skeleton import skeleton
-from jtongue.topology import DEFAULT_TOPOLOGY, MIDSAGITTAL_TOPOLOGY, Topology
+from jtongue.geometry import Palate
+from jtongue.model import (
+    DEFAULT_TOPOLOGY,
+    FIELDS,
+    MIDSAGITTAL_TOPOLOGY,
+    POSITIVE_FIELDS,
+    ShapeParams,
+    Topology,
+    field_and_gradient_from_skeleton,
+    field_from_skeleton_compact,
+    host_params,
+    host_vector,
+    skeleton,
+)
 
 from ._contour import Contour, extend_ends, prepare_contour, prepare_contours
 from ._init import initial_candidates, initial_candidates_batch, initial_params, tip_reached
@@ -1413,7 +1422,7 @@ def _compile_program(kind: str, spec: _Spec, prob: _Problem, solver_name: str, m
         exported = _export(flat, leaves)
         if path is not None:
             try:
-                from jtongue.params import write_bytes_atomic
+                from jtongue._io import write_bytes_atomic
 
                 write_bytes_atomic(path, bytes(exported.serialize()))
             except (OSError, ValueError, ImportError):  # no flatbuffers: trace every process

@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jtongue.params import FIELDS, POSITIVE_FIELDS, ShapeParams, host_params, host_vector
+from jtongue.model import FIELDS, POSITIVE_FIELDS, ShapeParams, host_params, host_vector
 
 
 def _resample(P: np.ndarray, n: int) -> np.ndarray:

@@ -17,11 +17,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jtongue.field import (
+from jtongue.model import (
+    DEFAULT_TOPOLOGY,
+    Topology,
     field_analytic,
     field_and_gradient_from_skeleton,
 )
-from jtongue.topology import DEFAULT_TOPOLOGY, Topology
 
 #: Rays per part of the outline, root to tip: root fan, edge 3, bend at vl2, edge 2,
 #: bend at vl1, edge 1, tip fan.
@@ -85,7 +86,7 @@ def outline_points(P: jnp.ndarray, rho, V0, topo: Topology = DEFAULT_TOPOLOGY,
     """Surface points of the dorsal outline (N_RAYS, 2) and the final |g| residual per ray.
 
     ``topo`` is the field's topology (static); for a mirror-symmetric skeleton
-    :data:`~jtongue.topology.MIDSAGITTAL_TOPOLOGY` gives the same outline at half the cost.
+    :data:`~jtongue.model.MIDSAGITTAL_TOPOLOGY` gives the same outline at half the cost.
     ``extra`` (M, 3): points where the field is wanted too; its values (M,) are then returned
     third, from the same differentiable field evaluation as the rays' last step (one kernel
     for both, in the fit's Jacobians).

@@ -166,7 +166,7 @@ def _pack(results: list) -> dict:
     """A share's results as one table: per field, the arrays of all results concatenated (and
     their lengths), or the list of values.  Pickling a few long arrays costs far less than
     pickling many short ones."""
-    from jtongue.params import host_vector
+    from jtongue.model import host_vector
 
     rows = [dict(vars(r)) for r in results]
     for row in rows:
@@ -185,7 +185,7 @@ def _pack(results: list) -> dict:
 
 def _unpack(packed: dict) -> list:
     """The results of :func:`_pack`'s table."""
-    from jtongue.params import host_params
+    from jtongue.model import host_params
 
     from ._fit import FitResult
 

@@ -6,8 +6,8 @@ import os
 
 import numpy as np
 
-from jtongue.palate import Palate
-from jtongue.render import draw_palate, draw_sagittal, save_figure
+from jtongue.geometry import Palate
+from jtongue.render import draw_palate, draw_sagittal, new_figure, save_figure
 
 from ._fit import FitResult
 
@@ -29,9 +29,8 @@ def draw_fit(ax, result: FitResult, palate: Palate | None = None, *, title: str 
 def plot_fit(result: FitResult, path: str | os.PathLike, palate: Palate | None = None,
              title: str | None = None):
     """Write a PNG of one fit with a colour bar of the target-to-model error (mm)."""
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 6))
+    fig = new_figure(figsize=(7, 6))
+    ax = fig.subplots()
     sc = draw_fit(ax, result, palate, title=title)
     fig.colorbar(sc, ax=ax, label="target -> model distance (mm)", shrink=0.8)
     ax.legend(loc="lower left", fontsize=7)
@@ -42,12 +41,11 @@ def plot_fit(result: FitResult, path: str | os.PathLike, palate: Palate | None =
 def plot_fits(results: dict[str, FitResult], path: str | os.PathLike,
               palate: Palate | None = None):
     """Overlay picture of several fits (one panel each) written as PNG."""
-    import matplotlib.pyplot as plt
-
     n = len(results)
     cols = min(4, n)
     rows = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3.6 * rows), squeeze=False)
+    fig = new_figure(figsize=(4 * cols, 3.6 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False)
     for ax, (name, r) in zip(axes.ravel(), results.items(), strict=False):
         draw_fit(ax, r, palate, title=f"{name}: RMS {r.rms_mm:.3f} mm")
         ax.set_xlabel("")

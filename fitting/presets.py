@@ -12,8 +12,9 @@ import os
 from importlib import resources
 from pathlib import Path
 
-from jtongue.palate import Palate
-from jtongue.params import ShapeParams, write_text_atomic
+from jtongue._io import write_text_atomic
+from jtongue.geometry import Palate
+from jtongue.model import ShapeParams
 from jtongue.presets import PRESET_FILE, VOWELS
 
 from ._fit import FitResult, fit_contour, initial_pose

@@ -1,21 +1,29 @@
-"""Process-wide JAX settings the model relies on.
+"""The one explicit switch for process-wide JAX settings.
 
-* float64 is enabled: fitting and tests run in double precision; meshing casts to float32
-  where that is allowed.
-* The persistent compilation cache is switched on so that a second process does not pay the
-  XLA compile again.  The cache lives in ``$JTONGUE_CACHE_DIR`` if set, else in ``.jax_cache``
-  next to the source tree when the package runs from a checkout, else in
-  ``~/.cache/jtongue/jax``.
+Importing jtongue changes no setting that alters a result: it only switches on the persistent
+compilation cache when the process has none (:func:`enable_cache`).  :func:`configure`
+(called by the ``jtongue`` command, the test suite, the benchmarks and the notebooks) turns on
+
+* float64 for the whole process (``jax_enable_x64``): the model is then evaluated in double
+  precision everywhere.  The fitting layer does not depend on it: its public functions run in
+  a scoped ``jax.enable_x64(True)`` context, so a fit is float64 whatever the process uses;
+* the persistent compilation cache, so that a second process does not pay the XLA compile
+  again.  The cache lives in ``$JTONGUE_CACHE_DIR`` if set, else in ``.jax_cache`` next to the
+  source tree when the package runs from a checkout, else in ``~/.cache/jtongue/jax``;
+  ``JTONGUE_NO_CACHE=1`` leaves it off.
 """
 
 from __future__ import annotations
 
+import functools
 import os
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any, TypeVar
 
 import jax
 
-_DONE = False
+F = TypeVar("F", bound=Callable[..., Any])
 
 
 def cache_dir() -> Path:
@@ -29,19 +37,50 @@ def cache_dir() -> Path:
     return Path.home() / ".cache" / "jtongue" / "jax"
 
 
-def configure() -> None:
-    """Enable float64 and the persistent compilation cache (idempotent)."""
-    global _DONE
-    if _DONE:
+def enable_cache() -> None:
+    """Keep compiled programs in :func:`cache_dir`, unless the process already has a cache.
+
+    Called on import: it changes no result, only where compiled programs are kept (a second
+    process loads them instead of compiling again).  ``JTONGUE_NO_CACHE=1`` leaves it off.
+    """
+    if os.environ.get("JTONGUE_NO_CACHE") == "1" or jax.config.jax_compilation_cache_dir:
         return
-    jax.config.update("jax_enable_x64", True)
-    if os.environ.get("JTONGUE_NO_CACHE") != "1":
-        path = cache_dir()
-        try:
-            path.mkdir(parents=True, exist_ok=True)
-            jax.config.update("jax_compilation_cache_dir", str(path))
-            jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
-            jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-        except OSError:  # read-only install: run without the cache
-            pass
-    _DONE = True
+    path = cache_dir()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", str(path))
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+        jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    except OSError:  # read-only install: run without the cache
+        pass
+
+
+def configure(*, float64: bool = True, compilation_cache: bool = True) -> None:
+    """Switch on float64 and the persistent compilation cache for this process (idempotent).
+
+    Parameters
+    ----------
+    float64 : bool
+        Set ``jax_enable_x64`` for the whole process.
+    compilation_cache : bool
+        Keep compiled programs in :func:`cache_dir` (unless ``JTONGUE_NO_CACHE=1``).
+    """
+    if float64:
+        jax.config.update("jax_enable_x64", True)
+    if compilation_cache:
+        enable_cache()
+
+
+def float64(fn: F) -> F:
+    """Run ``fn`` with float64 enabled in a scoped (thread-local) context.
+
+    Used at the public boundary of code that needs double precision (fitting); the user's
+    process setting is left as it was.
+    """
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with jax.enable_x64(True):
+            return fn(*args, **kwargs)
+
+    return wrapper  # type: ignore[return-value]

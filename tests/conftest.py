@@ -6,7 +6,9 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 import hypothesis  # noqa: E402
 
-import jtongue  # noqa: E402,F401  (configures float64 and the compilation cache)
+import jtongue  # noqa: E402
+
+jtongue.configure()  # float64 and the persistent compilation cache
 
 hypothesis.settings.register_profile(
     "jtongue", deadline=None, max_examples=25, derandomize=True, print_blob=True

@@ -12,11 +12,17 @@ import pytest
 
 import jtongue
 from jtongue import speech
-from jtongue.animate import animate, export, interpolate_params
+from jtongue.animation import (
+    FrameRenderer,
+    animate,
+    export,
+    interpolate_params,
+    mesh_section,
+    probe_video,
+)
 from jtongue.cli import main
 from jtongue.coarticulation import Tracks, coarticulate
-from jtongue.render_video import FrameRenderer, mesh_section, probe_video
-from jtongue.skeleton import skeleton
+from jtongue.model import skeleton
 from jtongue.speech import Timeline
 
 needs_espeak = pytest.mark.skipif(not speech.espeak_available(),
@@ -187,7 +193,7 @@ def _glb_json(data: bytes) -> dict:
 
 
 def test_glb_holds_one_node_per_frame_shown_only_during_its_frame(anim, frames, tmp_path):
-    from jtongue._gltf import animated_glb
+    from jtongue.animation import animated_glb
 
     data = animated_glb([f.mesh for f in frames[:4]], anim.times[:4])
     doc = _glb_json(data)
@@ -226,7 +232,7 @@ def test_export_writes_meshes_tracks_and_lip_sync_files(anim, frames, tmp_path):
 
 def test_failed_render_leaves_no_half_written_video_or_meshes(anim, frames, tmp_path,
                                                              monkeypatch):
-    from jtongue import render_video
+    from jtongue.animation import _video as render_video
 
     calls = {"n": 0}
     original = render_video.FrameRenderer.render

@@ -7,26 +7,29 @@ import json
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
-from jtongue import ShapeParams, field, presets
+from jtongue import ShapeParams, presets
 from jtongue.coarticulation import (
+    AU_INDEX,
     AUS,
+    IDX,
     CoarticulationConfig,
     TongueTargets,
     Tracks,
+    _measures as measures,
     coarticulate,
     cohen_massaro_plan,
+    contact_point,
     default_targets,
     frame_times,
+    from_pose_form,
     lip_clusters,
     lookahead_plan,
-    measures,
+    to_pose_form,
+    vowel_coordinates,
 )
-from jtongue.coarticulation.lips import AU_INDEX
-from jtongue.coarticulation.pose import from_pose_form, to_pose_form
-from jtongue.coarticulation.tongue import IDX, contact_point, vowel_coordinates
+from jtongue.model import _field as field
 from jtongue.speech import INVENTORY, Timeline, from_text
 
 A = AU_INDEX

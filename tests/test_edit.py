@@ -15,7 +15,7 @@ import jtongue
 from jtongue import FIELDS, ShapeParams, presets
 from jtongue.cli import main
 from jtongue.edit import SLIDER_SPECS, SLIDERS, ShapeEditor, ShapeTool
-from jtongue.penetration import avoid_penetration
+from jtongue.geometry import avoid_penetration
 
 
 @pytest.fixture
@@ -155,7 +155,10 @@ def test_avoid_penetration_brings_the_skeleton_inside(tool):
 
 
 def test_penetration_button_is_disabled_without_the_module(monkeypatch):
-    monkeypatch.setitem(sys.modules, "jtongue.penetration", None)
+    from jtongue.edit import _tool
+
+    monkeypatch.setattr(_tool, "_penetration_function",
+                        lambda: (None, "penetration avoidance is not available (test)"))
     tool = ShapeTool(headless=True)
     assert not tool.editor.penetration_available
     assert tool.buttons["avoid penetration"].label.get_text() == "penetration n/a"

@@ -4,13 +4,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import given
-from hypothesis import strategies as st
+from hypothesis import given, strategies as st
 
 import jtongue
-from jtongue.field import field_from_skeleton
-from jtongue.params import FIELDS
-from jtongue.topology import DEFAULT_TOPOLOGY, TRIANGLES, Topology
+from jtongue.model import DEFAULT_TOPOLOGY, FIELDS, TRIANGLES, Topology, field_from_skeleton
 
 import numpy_reference as ref
 
@@ -167,8 +164,7 @@ def test_closed_form_skeleton_derivatives_equal_autodiff(degenerate):
     """The fit's Jacobian kernel: value and forward derivatives (skeleton, rho, points) equal
     autodiff of the array-wise field, for points inside triangles, near rims and near
     vertices, also for a skeleton with a zero-area triangle."""
-    from jtongue.field import field_analytic, field_from_skeleton_compact
-    from jtongue.skeleton import skeleton
+    from jtongue.model import field_analytic, field_from_skeleton_compact, skeleton
 
     p = jtongue.ShapeParams.default().replace(a2=0.7, c6=0.4)
     P = np.array(skeleton(p))
@@ -215,13 +211,13 @@ def test_midsagittal_half_topology_gives_the_full_field_in_the_plane_of_a_symmet
     in-plane gradient and skeleton derivatives (along symmetric motions) at points in z = 0; a
     different potential once the skeleton is asymmetric, so the condition is a real one."""
     from data_synthetic import random_params
-    from jtongue.field import (
+    from jtongue.model import (
+        MIDSAGITTAL_TOPOLOGY as half,
         field_analytic,
         field_and_gradient_from_skeleton,
         field_from_skeleton_compact,
+        skeleton,
     )
-    from jtongue.skeleton import skeleton
-    from jtongue.topology import MIDSAGITTAL_TOPOLOGY as half
 
     assert len(half.triangles) == 5 and len(half.edges) == 11
     assert half.total_weight == DEFAULT_TOPOLOGY.total_weight == 1.0

@@ -451,7 +451,7 @@ def test_reported_target_distances_are_true_distances_near_and_far_from_the_surf
     from skimage import measure
 
     from fitting._fit import PROJECTION_TOL_MM, _surface_distance
-    from jtongue.skeleton import skeleton
+    from jtongue.model import skeleton
 
     p = jtongue.ShapeParams.default()
     P = skeleton(p)

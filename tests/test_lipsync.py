@@ -7,12 +7,11 @@ import json
 import numpy as np
 import pytest
 
-from jtongue import lipsync
-from jtongue.coarticulation import coarticulate
-from jtongue.lipsync import (
+from jtongue.animation import (
     SHAPES,
     VISEMES,
     MouthCue,
+    _lipsync as lipsync,
     lip_shape,
     mouth_cues,
     read_mouth_cues,
@@ -21,6 +20,7 @@ from jtongue.lipsync import (
     viseme_weights,
     write_mouth_cues,
 )
+from jtongue.coarticulation import coarticulate
 from jtongue.speech import Timeline
 
 

@@ -3,7 +3,7 @@ import pytest
 import trimesh
 
 import jtongue
-from jtongue.mesh import MAX_GRID_NODES
+from jtongue.tessellate import MAX_GRID_NODES
 
 
 @pytest.fixture(scope="module")

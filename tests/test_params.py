@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import jtongue
-from jtongue.params import FIELDS, field_mask
+from jtongue.model import FIELDS, field_mask
 
 
 def test_default_has_every_field_and_round_trips_through_vector():

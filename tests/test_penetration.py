@@ -6,14 +6,12 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 import pytest
-from hypothesis import assume, given
-from hypothesis import strategies as st
+from hypothesis import assume, given, strategies as st
 
 import jtongue
 from jtongue import Palate, ShapeParams, presets
-from jtongue.penetration import (
+from jtongue.geometry import (
     SEGMENT_LATERALS,
-    _median_sphere_turn,
     avoid_penetration,
     correct_skeleton,
     params_from_skeleton,
@@ -23,7 +21,8 @@ from jtongue.penetration import (
     project_points,
     surface_margin,
 )
-from jtongue.topology import TRIANGLES
+from jtongue.geometry._penetration import _median_sphere_turn
+from jtongue.model import TRIANGLES
 
 PAL = Palate.default()
 VIRT = PAL.virtual()

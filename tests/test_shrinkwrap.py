@@ -9,7 +9,7 @@ from scipy.stats import spearmanr
 
 import jtongue
 from jtongue import presets
-from jtongue.shrinkwrap import DEFAULT_ALPHA, DEFAULT_LMAX, deviation_bound, safe_lmax
+from jtongue.tessellate import DEFAULT_ALPHA, DEFAULT_LMAX, deviation_bound, safe_lmax
 
 #: A tongue curled into a ring (tip 9.5 mm from the root): its surface has a tunnel (genus 1),
 #: which a sphere shrinking onto it cannot open.
@@ -115,7 +115,7 @@ def test_triangles_are_smaller_where_the_surface_is_more_curved(default_params, 
 
 
 def test_mesh_is_much_leaner_than_marching_cubes_and_well_shaped(default_mesh):
-    from jtongue.shrinkwrap import radius_ratio
+    from jtongue.tessellate import radius_ratio
 
     q = radius_ratio(default_mesh.vertices, default_mesh.faces)
     assert q.min() > 0.2

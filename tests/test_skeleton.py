@@ -3,7 +3,7 @@ import math
 import numpy as np
 
 import jtongue
-from jtongue.topology import MIRROR
+from jtongue.model import MIRROR
 
 
 def _p(**kw):
@@ -33,7 +33,7 @@ def test_median_lengths_and_lateral_lengths_are_the_parameters():
     d = p.to_dict()
     for (i, j), name in zip([(0, 1), (1, 2), (2, 3)], ["l1", "l2", "l3"], strict=True):
         assert abs(np.linalg.norm(P[j] - P[i]) - d[name]) < 1e-12
-    from jtongue.skeleton import LATERAL_PARENT
+    from jtongue.model import LATERAL_PARENT
 
     for k, parent in LATERAL_PARENT.items():
         assert abs(np.linalg.norm(P[k] - P[parent]) - d[f"l{k}"]) < 1e-12

@@ -15,6 +15,8 @@ from jtongue.speech import (
     DurationTable,
     Segment,
     Timeline,
+    _espeak as espeak_mod,
+    _text as text_mod,
     from_text,
     parse_label,
     read_pho,
@@ -22,8 +24,6 @@ from jtongue.speech import (
     read_textgrid,
     read_timeline,
 )
-from jtongue.speech import espeak as espeak_mod
-from jtongue.speech import text as text_mod
 
 needs_espeak = pytest.mark.skipif(not speech.espeak_available(),
                                   reason="libespeak-ng is not installed")

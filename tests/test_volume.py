@@ -7,14 +7,8 @@ import pytest
 
 import jtongue
 from jtongue import ShapeParams, presets
-from jtongue.volume import (
-    ESTIMATE_SCALE,
-    _estimate_from_field,
-    keep_volume,
-    mesh_volume,
-    smooth_volume,
-    solve_volume,
-)
+from jtongue.geometry import ESTIMATE_SCALE, keep_volume, mesh_volume, smooth_volume, solve_volume
+from jtongue.geometry._volume import _estimate_from_field
 
 BASE = ShapeParams.default()
 

@@ -11,7 +11,7 @@ from functools import lru_cache
 from importlib import resources
 from typing import Any
 
-from ..params import ShapeParams
+from ..model import ShapeParams
 
 #: The seven vowels of the paper's figure 4, in its order: ARPAbet -> (IPA, key word).
 VOWELS: dict[str, tuple[str, str]] = {

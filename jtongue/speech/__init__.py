@@ -13,29 +13,39 @@ The coarticulation model that turns a timeline into tongue and lip tracks is
 :mod:`jtongue.coarticulation`.
 """
 
-from . import espeak
-from .phonemes import INVENTORY, PAUSE, Phoneme, inventory_text, ipa_to_arpabet, parse_label
-from .readers import read_pho, read_table, read_textgrid, read_timeline
-from .text import DurationTable, Utterance, from_text
-from .timeline import Segment, Timeline
-
-espeak_available = espeak.available
-
-__all__ = [
-    "DurationTable",
-    "INVENTORY",
-    "PAUSE",
-    "Phoneme",
-    "Segment",
-    "Timeline",
-    "Utterance",
-    "espeak_available",
-    "from_text",
-    "inventory_text",
-    "ipa_to_arpabet",
-    "parse_label",
-    "read_pho",
-    "read_table",
-    "read_textgrid",
-    "read_timeline",
-]
+from ._espeak import (
+    EspeakResult as EspeakResult,
+    PhonemeEvent as PhonemeEvent,
+    available as espeak_available,  # noqa: F401 - the public name of espeak's probe
+    synthesize as synthesize,
+)
+from ._phonemes import (
+    ALPHABETS as ALPHABETS,
+    INVENTORY as INVENTORY,
+    PAUSE as PAUSE,
+    PAUSE_LABELS as PAUSE_LABELS,
+    Phoneme as Phoneme,
+    inventory_text as inventory_text,
+    ipa_stress as ipa_stress,
+    ipa_to_arpabet as ipa_to_arpabet,
+    parse_label as parse_label,
+    phoneme as phoneme,
+)
+from ._readers import (
+    PHONE_TIER_NAMES as PHONE_TIER_NAMES,
+    read_pho as read_pho,
+    read_table as read_table,
+    read_textgrid as read_textgrid,
+    read_timeline as read_timeline,
+)
+from ._text import (
+    BACKENDS as BACKENDS,
+    DurationTable as DurationTable,
+    Utterance as Utterance,
+    from_text as from_text,
+)
+from ._timeline import (
+    TIME_TOLERANCE_S as TIME_TOLERANCE_S,
+    Segment as Segment,
+    Timeline as Timeline,
+)

@@ -1,0 +1,142 @@
+"""``jtongue animate``: text or timed phonemes -> talking-tongue video, meshes, lip-sync files."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ._speech import _positive, add_utterance_options
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--size must be WIDTHxHEIGHT, got {text!r}") from None
+    return w, h
+
+
+def _timeline(args: argparse.Namespace):
+    """(timeline, utterance or None, notes) from --text / --phonemes / --textgrid."""
+    from ..speech import from_text, read_textgrid, read_timeline
+
+    if args.text is not None:
+        utterance = from_text(args.text, rate=args.rate, backend=args.backend, voice=args.voice)
+        return utterance.timeline, utterance, list(utterance.notes)
+    path = args.phonemes or args.textgrid
+    if not Path(path).is_file():
+        raise ValueError(f"phoneme file {path} does not exist")
+    if args.textgrid:
+        timeline = read_textgrid(path, tier=args.tier, alphabet=args.alphabet or "auto")
+    else:
+        timeline = read_timeline(path, alphabet=args.alphabet)
+    if args.rate != 1.0:  # a timing file is spoken faster by compressing its times
+        timeline = timeline.scaled(1.0 / args.rate)
+    return timeline, None, []
+
+
+def cmd_animate(args: argparse.Namespace) -> int:
+    """Build the tracks, animate them and write every requested output."""
+    from ..animation import VIDEO_SUFFIXES, check_output, check_size
+    from ..animation._animate import _mesh_target
+
+    video = None if args.no_video else args.out
+    if video is None and not args.no_video:
+        raise ValueError("--out is required (or --no-video with --meshes, --tracks, "
+                         "--rhubarb or --visemes)")
+    # Every output is checked before any work, so bad paths fail fast and write nothing.
+    check_output(video, VIDEO_SUFFIXES, "video")
+    check_output(args.tracks, (".json", ".csv"), "tracks")
+    check_output(args.rhubarb, (".tsv", ".json"), "mouth cues")
+    check_output(args.visemes, (".json", ".csv"), "visemes")
+    check_output(args.wav, (".wav",), "audio")
+    _mesh_target(args.meshes, args.mesh_format)
+    size = check_size(args.size)
+    if not any([video, args.meshes, args.tracks, args.rhubarb, args.visemes, args.wav]):
+        raise ValueError("nothing to write: --no-video needs --meshes, --tracks, --rhubarb, "
+                         "--visemes or --wav")
+
+    from ..animation import animate, export
+    from ..coarticulation import Tracks, coarticulate
+
+    notes: list[str] = []
+    utterance = None
+    if args.from_tracks is not None:
+        tracks = Tracks.from_json(args.from_tracks)
+        source = str(args.from_tracks)
+    else:
+        timeline, utterance, notes = _timeline(args)
+        tracks = coarticulate(timeline, model=args.model, fps=args.fps, loudness=args.loudness)
+        source = f"text via {utterance.backend}" if utterance is not None else \
+            str(args.phonemes or args.textgrid)
+    audio = utterance.audio if utterance is not None else None
+    if args.wav and audio is None:
+        raise ValueError("--wav needs --text with espeak-ng installed (apt-get install "
+                         "espeak-ng); the dictionary fallback has no audio")
+    wav = utterance.wav_bytes() if audio is not None and not args.no_audio else None
+    anim = animate(tracks, fps=args.fps, spacing_mm=args.spacing, keep_volume=args.keep_volume)
+    result = export(anim, video=video, meshes=args.meshes, mesh_format=args.mesh_format,
+                    tracks=args.tracks, rhubarb=args.rhubarb, visemes=args.visemes,
+                    audio_wav=wav, size=size, title=args.text,
+                    sound_file=str(Path(args.wav).resolve()) if args.wav else "",
+                    extended_shapes=args.extended_shapes, workers=args.workers,
+                    progress=not args.no_progress)
+    written = [str(p) for p in result.paths.values()]
+    if args.wav:
+        utterance.write_wav(args.wav)
+        written.append(args.wav)
+    for note in notes:
+        print(f"note: {note}")
+    if video is not None and utterance is not None and wav is None and not args.no_audio:
+        print("note: no audio track (espeak-ng not found; install it for speech)")
+    sec, st = result.seconds, result.stats
+    failed = anim.info["pass1_failed_frames"]
+    if failed:
+        print(f"note: pass 1 left {failed} frames partly outside the virtual palate (a tongue "
+              "root outside it cannot move); pass 2 projected their surface onto the palate")
+    timing = f"{sec['total']:.1f} s"
+    if video is not None:
+        timing += f" (render {sec['render']:.1f} s, encode {sec['encode']:.1f} s)"
+    print(f"{source}: {anim.n_frames} frames at {anim.fps:g} fps ({anim.duration:.2f} s), "
+          f"model {tracks.model}; pass 1 corrected {st['pass1_moved_frames']} frames, pass 2 "
+          f"projected {st.get('projected_vertices', 0)} vertices; {timing}; "
+          f"wrote {', '.join(written)}")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "animate", help="text or timed phonemes -> talking-tongue video, meshes, lip-sync",
+        description="Animate the tongue for an utterance: coarticulated skeletons per frame, "
+                    "penetration avoidance, one mesh per frame; writes a video (midsagittal "
+                    "view, 3-D view, frontal lips, phoneme caption, espeak-ng speech), "
+                    "per-frame meshes or one GLB, tracks JSON, Rhubarb mouth cues and Oculus "
+                    "visemes.")
+    src = add_utterance_options(p)
+    src.add_argument("--from-tracks", metavar="FILE.json",
+                     help="tracks written by 'jtongue speech' or --tracks")
+    p.add_argument("--out", metavar="VIDEO", help="video file: .mp4, .mkv or .mov")
+    p.add_argument("--meshes", metavar="DIR|FILE.glb",
+                   help="per-frame meshes: a folder (frame_NNNN.obj, ...) or one animated .glb")
+    p.add_argument("--mesh-format", default="obj", choices=["obj", "ply", "stl", "glb"],
+                   help="format of the files in the --meshes folder (default obj)")
+    p.add_argument("--tracks", metavar="FILE.json",
+                   help="per-frame parameters (as tessellated) and AU tracks: .json or .csv")
+    p.add_argument("--rhubarb", metavar="FILE.tsv",
+                   help="Rhubarb Lip Sync mouth cues: .tsv or .json")
+    p.add_argument("--extended-shapes", default="GHX",
+                   help="Rhubarb extended shapes to use, a subset of GHX (default GHX)")
+    p.add_argument("--visemes", metavar="FILE.json",
+                   help="Oculus 15-viseme weights per frame: .json or .csv")
+    p.add_argument("--wav", metavar="FILE.wav", help="also write espeak-ng's audio")
+    p.add_argument("--spacing", type=_positive("--spacing"), default=1.5,
+                   help="marching-cubes spacing of the frame meshes, mm (default 1.5)")
+    p.add_argument("--keep-volume", action="store_true",
+                   help="give every frame the volume of the first (chooses V0 per frame)")
+    p.add_argument("--size", type=_size, default=(960, 540),
+                   help="video size WIDTHxHEIGHT in pixels, even numbers (default 960x540)")
+    p.add_argument("--workers", type=int, default=2, help="tessellation threads (default 2)")
+    p.add_argument("--no-video", action="store_true", help="write only the other outputs")
+    p.add_argument("--no-audio", action="store_true", help="do not mux speech into the video")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_animate)

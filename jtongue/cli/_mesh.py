@@ -1,0 +1,96 @@
+"""``jtongue mesh`` and ``jtongue demo``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def _load_params(path: str | None):
+    from ..model import ShapeParams
+
+    if path is None:
+        return ShapeParams.default()
+    if not Path(path).is_file():
+        raise ValueError(f"params file {path} does not exist")
+    return ShapeParams.from_json(Path(path))
+
+
+def _check_outputs(*paths: str | None) -> None:
+    from ..tessellate import MESH_FORMATS
+
+    for p in paths:
+        if p is None:
+            continue
+        folder = Path(p).parent
+        if not folder.is_dir():
+            raise ValueError(f"cannot write {p}: folder {folder} does not exist")
+    mesh_path = paths[0]
+    if mesh_path is not None:
+        suffix = Path(mesh_path).suffix.lower().lstrip(".")
+        if suffix not in MESH_FORMATS:
+            raise ValueError(
+                f"cannot write {mesh_path}: unknown mesh format {Path(mesh_path).suffix!r}; "
+                f"use one of {', '.join('.' + f for f in MESH_FORMATS)}"
+            )
+
+
+def cmd_mesh(args: argparse.Namespace) -> int:
+    """Tessellate one parameter set and write the mesh (and optionally a picture)."""
+    _check_outputs(args.out, args.png)
+    params = _load_params(args.params)
+    from ..geometry import Palate
+    from ..tessellate import tessellate
+
+    mesh = tessellate(params, method=args.method, spacing_mm=args.spacing)
+    mesh.save(args.out)
+    if args.png:
+        from ..render import render_views
+
+        render_views(params, mesh, args.png, Palate.default())
+    print(f"wrote {args.out}: {len(mesh.vertices)} vertices, {len(mesh.faces)} faces, "
+          f"volume {mesh.volume / 1000:.2f} cm^3" + (f"; picture {args.png}" if args.png else ""))
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """The main job on the embedded defaults: the neutral tongue as mesh + picture, then a
+    short sentence animated to an mp4 with per-frame meshes (presets are committed)."""
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    from ..geometry import Palate
+    from ..model import ShapeParams
+    from ..render import render_views
+    from ..tessellate import tessellate
+
+    params = ShapeParams.default()
+    palate = Palate.default()
+    mesh = tessellate(params)
+    mesh.save(out / "tongue.obj")
+    params.to_json(out / "tongue_params.json")
+    render_views(params, mesh, out / "tongue.png", palate, title="default tongue (schwa)")
+    print(f"wrote {out / 'tongue.obj'} ({len(mesh.faces)} faces), {out / 'tongue.png'}, "
+          f"{out / 'tongue_params.json'}")
+    if args.no_animation:
+        return 0
+    from ..animation import demo as animate_demo
+
+    animate_demo(out / "animation")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("mesh", help="tessellate a parameter set into a mesh file",
+                       description="Tessellate shape parameters into OBJ/PLY/STL/GLB.")
+    p.add_argument("--params", metavar="FILE.json", help="ShapeParams JSON (default: neutral)")
+    p.add_argument("--out", required=True, help="mesh file: .obj, .ply, .stl or .glb")
+    p.add_argument("--png", metavar="VIEW.png", help="also write a midsagittal + 3-D picture")
+    p.add_argument("--method", default="marching_cubes", choices=["marching_cubes", "shrinkwrap"])
+    p.add_argument("--spacing", type=float, default=1.0, metavar="MM",
+                   help="marching-cubes grid spacing in mm (default 1)")
+    p.set_defaults(func=cmd_mesh)
+    d = sub.add_parser("demo", help="run the main job on the embedded defaults")
+    d.add_argument("--out", default="out", help="output folder (default: out)")
+    d.add_argument("--no-animation", action="store_true",
+                   help="only the mesh and picture, no talking animation")
+    d.set_defaults(func=cmd_demo)

@@ -1,0 +1,125 @@
+"""``jtongue speech``: text or timed phonemes -> coarticulated tongue and lip tracks."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+TRACK_SUFFIXES = (".json", ".csv")
+
+
+def _positive(name: str):
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not math.isfinite(value) or value <= 0:
+            raise argparse.ArgumentTypeError(f"{name} must be > 0, got {text}")
+        return value
+
+    return parse
+
+
+def _check_output(path: str | None, suffixes: tuple[str, ...], what: str) -> None:
+    if path is None:
+        return
+    p = Path(path)
+    if p.suffix.lower() not in suffixes:
+        raise ValueError(f"cannot write {what} {path}: use a {' or '.join(suffixes)} file")
+    folder = p.parent if str(p.parent) else Path(".")
+    if not folder.is_dir():
+        raise ValueError(f"cannot write {what} {path}: folder {folder} does not exist")
+
+
+def cmd_speech(args: argparse.Namespace) -> int:
+    """Build the timeline, run the coarticulation model and write the tracks."""
+    _check_output(args.out, TRACK_SUFFIXES, "tracks")
+    _check_output(args.wav, (".wav",), "audio")
+    _check_output(args.timeline_out, (".tsv",), "timeline")
+    from ..speech import from_text, read_textgrid, read_timeline
+
+    notes: list[str] = []
+    utterance = None
+    if args.text is not None:
+        utterance = from_text(args.text, rate=args.rate, backend=args.backend, voice=args.voice)
+        timeline = utterance.timeline
+        notes.extend(utterance.notes)
+        source = f"text via {utterance.backend}"
+    else:
+        path = args.phonemes or args.textgrid
+        if not Path(path).is_file():
+            raise ValueError(f"phoneme file {path} does not exist")
+        if args.textgrid:
+            timeline = read_textgrid(path, tier=args.tier, alphabet=args.alphabet or "auto")
+        else:
+            timeline = read_timeline(path, alphabet=args.alphabet)
+        if args.rate != 1.0:  # a timing file is spoken faster by compressing its times
+            timeline = timeline.scaled(1.0 / args.rate)
+        source = str(path)
+    if args.wav and (utterance is None or utterance.audio is None):
+        raise ValueError("--wav needs --text with espeak-ng installed (apt-get install "
+                         "espeak-ng); the dictionary fallback has no audio")
+
+    from ..coarticulation import coarticulate
+
+    tracks = coarticulate(timeline, model=args.model, fps=args.fps, loudness=args.loudness)
+    tracks.save(args.out)
+    written = [args.out]
+    if args.wav:
+        utterance.write_wav(args.wav)
+        written.append(args.wav)
+    if args.timeline_out:
+        from .._io import write_text_atomic
+
+        write_text_atomic(args.timeline_out, timeline.to_tsv())
+        written.append(args.timeline_out)
+    for note in notes:
+        print(f"note: {note}")
+    print(f"{source}: {len([s for s in timeline if not s.is_pause])} phonemes, "
+          f"{timeline.duration:.3f} s, model {tracks.model}, {tracks.n_frames} frames at "
+          f"{tracks.fps:g} fps, {len(tracks.keyframes)} key-frames; wrote {', '.join(written)}")
+    return 0
+
+
+def add_utterance_options(p: argparse.ArgumentParser):
+    """The options shared by ``jtongue speech`` and ``jtongue animate``.
+
+    Adds the required source group (``--text``, ``--phonemes``, ``--textgrid``) and the timing,
+    model and phoneme-reading options; returns the source group so a command can add a source.
+    """
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--text", help="English text")
+    src.add_argument("--phonemes", metavar="FILE",
+                     help="timing file: TSV/CSV 'phoneme,start,end' (s) or MBROLA .pho")
+    src.add_argument("--textgrid", metavar="FILE", help="Praat TextGrid with a phone tier")
+    p.add_argument("--fps", type=_positive("--fps"), default=30.0,
+                   help="frames per second (default 30)")
+    p.add_argument("--rate", type=_positive("--rate"), default=1.0,
+                   help="speech rate relative to normal (default 1); for a file, its times "
+                        "are divided by it")
+    p.add_argument("--loudness", type=_positive("--loudness"), default=1.0,
+                   help="1 = normal; more accentuates tongue curvature and jaw opening")
+    p.add_argument("--model", default="lookahead", choices=["lookahead", "cohen-massaro"])
+    p.add_argument("--backend", default="auto", choices=["auto", "espeak", "cmudict"],
+                   help="text to phonemes (default: espeak-ng if installed)")
+    p.add_argument("--voice", default="en-us", help="espeak-ng voice (default en-us)")
+    p.add_argument("--tier", help="TextGrid tier name (default: the phone tier)")
+    p.add_argument("--alphabet", choices=["auto", "arpabet", "ipa", "sampa"],
+                   help="phoneme labels of the file (default: auto; sampa for .pho)")
+    return src
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "speech", help="text or timed phonemes -> tongue and lip tracks",
+        description="Coarticulated tongue shape parameters and FACS lip AUs, per key-frame "
+                    "and per frame, from text (espeak-ng, or the CMU dictionary fallback), a "
+                    "phoneme table/.pho file or a Praat TextGrid.")
+    add_utterance_options(p)
+    p.add_argument("--out", required=True, help="tracks file: .json (key-frames + frames) or "
+                   ".csv (frames)")
+    p.add_argument("--wav", metavar="FILE.wav", help="also write espeak-ng's audio")
+    p.add_argument("--timeline-out", metavar="FILE.tsv", help="also write the timeline")
+    p.set_defaults(func=cmd_speech)

@@ -1,0 +1,414 @@
+"""Tongue targets: one :class:`~jtongue.ShapeParams` per phoneme (paper §4.1, §6, §7).
+
+* **Vowels.**  The seven preset vowels (``jtongue.presets``: IY IH EH AE AA UH UW, whatever
+  values the preset file holds) are anchors in the IPA vowel space (height, backness).  Any
+  other vowel is a least-squares affine map of the anchors in the flat parameter vector
+  (:meth:`ShapeParams.as_vector`) plus the anchors' residuals interpolated barycentrically
+  (Delaunay triangles of the anchors; outside their hull the residual of the closest hull
+  point): exact at the anchors, continuous, linear outside.
+* **Compression (§4.1).**  The median lengths then follow a compression model relative to the
+  neutral tongue: ``l_i = l_i,neutral * (1 - kappa_i)``, with ``kappa`` a function of vowel
+  height for vowels (middle segment most compressed; high vowels compress the anterior segment,
+  open vowels the middle and dorsal ones) and a smaller ``kappa`` for consonants.  The point
+  ``vl1`` is kept where the source shape has it, so a compressed anterior segment pulls the tip
+  back (retraction).  ``CoarticulationConfig.compression_strength`` blends this with the source
+  lengths.
+* **Consonants.**  By place of articulation: the tip (dental, alveolar, /l/), the blade
+  (postalveolar, /r/), the front dorsum (palatal) or the back dorsum (velar, /w/) is brought
+  to a contact site on :meth:`jtongue.Palate.default` (teeth strip or dome), so that the tongue
+  *surface* (the iso-surface ``f = V0``, measured along the contact normal) reaches the site plus
+  a manner-dependent depth.  A small least-squares solve over the tip position and the three
+  median angles keeps the root near the body reference and the angles near its angles; the
+  body reference is the neutral tongue moved towards the vowel context by the consonant's
+  deformability.  Contact targets may penetrate the palate by the contact depth on purpose:
+  penetration avoidance is applied later, by the animation pipeline.
+* **No target.**  Bilabials (P B M), labiodentals (F V) and /h/ leave the tongue free (``None``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from functools import lru_cache
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.spatial import ConvexHull, Delaunay, QhullError
+
+from ..geometry import Palate
+from ..model import FIELDS, ShapeParams, field_from_skeleton, skeleton
+from ..speech import INVENTORY
+from ._config import CoarticulationConfig, ContactSite
+
+#: Field index in the flat vector.
+IDX: dict[str, int] = {name: i for i, name in enumerate(FIELDS)}
+
+#: Groups of shape parameters that move together (each median segment has its own velocity).
+#: The models move them in pose/form coordinates (:mod:`~jtongue.coarticulation`), where
+#: the ``x0 y0 a1`` slots hold the centroid and mean direction of the median chain: then
+#: ``position`` and ``orientation`` are the rigid pose of the skeleton in the sagittal plane and
+#: the other groups its form.
+TONGUE_GROUPS: dict[str, tuple[str, ...]] = {
+    "position": ("x0", "y0", "z0"),
+    "orientation": ("a1",),
+    "anterior": ("l1", "a2", "l4", "l5", "c4", "c5"),
+    "middle": ("l2", "a3", "l6", "l7", "c6", "c7"),
+    "dorsal": ("l3", "l8", "l9", "c8", "c9"),
+    "charge": ("rho", "V0"),
+}
+POSE_GROUPS = ("position", "orientation")
+POSE_FIELDS = ("x0", "y0", "z0", "a1")
+
+#: Places whose consonants leave the tongue free.
+NO_TONGUE_PLACES = frozenset({"bilabial", "labiodental", "glottal"})
+
+#: The seven preset vowels and their IPA chart positions.
+ANCHOR_VOWELS = ("IY", "IH", "EH", "AE", "AA", "UH", "UW")
+
+
+def vowel_coordinates(phoneme: str, part: str = "") -> tuple[float, float]:
+    """(height, backness) of a vowel, of a diphthong's nucleus, or of its glide."""
+    p = INVENTORY[phoneme]
+    if not p.is_vowel:
+        raise ValueError(f"{phoneme} is not a vowel")
+    if part == "glide" and p.glide:
+        p = INVENTORY[p.glide]
+    return float(p.height), float(p.backness)
+
+
+class VowelSpace:
+    """Vowel shapes as a function of (height, backness) from anchor shapes.
+
+    Parameters
+    ----------
+    anchors : {name: ShapeParams}
+        At least three vowels that are not collinear in the vowel space.
+    coords : {name: (height, backness)}, optional
+        Their positions; by default from the inventory.
+    """
+
+    def __init__(self, anchors: Mapping[str, ShapeParams],
+                 coords: Mapping[str, tuple[float, float]] | None = None) -> None:
+        names = list(anchors)
+        if len(names) < 3:
+            raise ValueError(f"vowel space needs at least 3 anchor vowels, got {names}")
+        self.names = tuple(names)
+        self.points = np.array([(coords or {}).get(n) or vowel_coordinates(n) for n in names],
+                               dtype=float)
+        self.vectors = np.stack([np.asarray(anchors[n].as_vector(), dtype=float)
+                                 for n in names])
+        design = np.column_stack([np.ones(len(names)), self.points])
+        self.affine, *_ = np.linalg.lstsq(design, self.vectors, rcond=None)
+        self.residuals = self.vectors - design @ self.affine
+        try:
+            self._tri = Delaunay(self.points)
+            self._hull = ConvexHull(self.points)
+        except QhullError as exc:
+            raise ValueError(f"vowel anchors {names} are collinear in the vowel space") from exc
+
+    def vector(self, height: float, backness: float) -> np.ndarray:
+        """Flat parameter vector (FIELDS order) of the vowel at (height, backness)."""
+        q = np.array([height, backness], dtype=float)
+        base = np.concatenate([[1.0], q]) @ self.affine
+        return base + self._residual(q)
+
+    def _residual(self, q: np.ndarray) -> np.ndarray:
+        simplex = int(self._tri.find_simplex(q))
+        if simplex < 0:
+            q = self._closest_on_hull(q)
+            simplex = int(self._tri.find_simplex(q, tol=1e-9))
+            if simplex < 0:  # on the boundary up to rounding: nudge towards the centroid
+                q = q + 1e-9 * (self.points.mean(axis=0) - q)
+                simplex = int(self._tri.find_simplex(q, tol=1e-7))
+        transform = self._tri.transform[simplex]
+        b = transform[:2] @ (q - transform[2])
+        weights = np.append(b, 1.0 - b.sum())
+        return weights @ self.residuals[self._tri.simplices[simplex]]
+
+    def _closest_on_hull(self, q: np.ndarray) -> np.ndarray:
+        best, best_d = q, math.inf
+        for i, j in self._hull.simplices:
+            a, b = self.points[i], self.points[j]
+            t = np.clip(np.dot(q - a, b - a) / max(np.dot(b - a, b - a), 1e-300), 0.0, 1.0)
+            c = a + t * (b - a)
+            d = float(np.sum((q - c) ** 2))
+            if d < best_d:
+                best, best_d = c, d
+        return best
+
+
+# ---------------------------------------------------------------------- compression (§4.1)
+def median_lengths(vector: np.ndarray) -> np.ndarray:
+    """(l1, l2, l3) of a flat vector (mm)."""
+    return np.asarray(vector)[..., [IDX["l1"], IDX["l2"], IDX["l3"]]]
+
+
+def compression_of(phoneme: str, part: str, config: CoarticulationConfig) -> np.ndarray:
+    """Model compression ``kappa`` of (l1, l2, l3) for a phoneme (0 = neutral length)."""
+    if INVENTORY[phoneme].is_vowel:
+        h = min(max(vowel_coordinates(phoneme, part)[0], 0.0), 1.0)
+        return (np.asarray(config.vowel_compression_base)
+                + np.asarray(config.vowel_compression_high) * h
+                + np.asarray(config.vowel_compression_low) * (1.0 - h))
+    return np.asarray(config.consonant_compression, dtype=float)
+
+
+def _unit(theta: float) -> np.ndarray:
+    return np.array([-math.cos(theta), math.sin(theta)])
+
+
+def apply_compression(vector: np.ndarray, kappa: np.ndarray, neutral: np.ndarray, *,
+                      strength: float) -> np.ndarray:
+    """Set the median lengths to the compression model, keeping ``vl1`` in place."""
+    v = np.array(vector, dtype=float)
+    old = median_lengths(v)
+    model = median_lengths(neutral) * (1.0 - np.asarray(kappa))
+    new = (1.0 - strength) * old + strength * model
+    a1 = v[IDX["a1"]]
+    vl1 = np.array([v[IDX["x0"]], v[IDX["y0"]]]) + old[0] * _unit(a1)
+    tip = vl1 - new[0] * _unit(a1)
+    v[IDX["x0"]], v[IDX["y0"]] = tip
+    v[IDX["l1"]], v[IDX["l2"]], v[IDX["l3"]] = new
+    return v
+
+
+# ---------------------------------------------------------------------- contact solve
+_SOLVED = [IDX["x0"], IDX["y0"], IDX["a1"], IDX["a2"], IDX["a3"]]
+
+
+@jax.jit
+def _contact_residual(theta, base, aim, normal, root, tip, angles_ref, edge, fraction, weights,
+                      dome, teeth):
+    """Residuals of the contact solve (see :func:`solve_contact`)."""
+    v = base.at[jnp.array(_SOLVED)].set(theta)
+    params = ShapeParams.from_vector(v)
+    points = skeleton(params)
+    med = points[:4, :2]
+    # The tongue surface passes through the aimed point: the field there equals V0.  Divided
+    # by the gradient of a point charge at the surface distance rho/V0 (|grad f| = V0^2/rho),
+    # this is about the signed distance in mm.
+    aim3 = jnp.concatenate([aim, jnp.zeros(1)])[None, :]
+    f = field_from_skeleton(points, params.rho, aim3)
+    signed = (f[0] - params.V0) * params.rho / params.V0**2
+    # The named part of the median (tip, blade, dorsum) is the one under the aimed point.
+    part = med[edge] + fraction * (med[edge + 1] - med[edge])
+    under = aim - (params.rho / params.V0) * normal
+    # The tip stays near its reference unless it makes the contact (edge 0).
+    tip_weight = jnp.where(edge == 0, 0.0, weights[4])
+    # Median points off the contact edge keep their surface inside the dome (dome = centre x,
+    # centre y, radius - surface offset): a soft one-sided penalty.
+    rel = med - dome[:2]
+    dist = jnp.sqrt(jnp.sum(rel**2, axis=1) + 1e-12)
+    index = jnp.arange(4)
+    free = (index != edge) & (index != edge + 1)
+    excess = jnp.where((rel[:, 1] > 0) & free, jnp.maximum(dist - dome[2], 0.0), 0.0)
+    # ... and behind the teeth (teeth = origin, into-mouth normal, up, height, surface offset,
+    # and whether the contact edge is held back too: it is unless the teeth are the site).
+    rel_t = med - teeth[0:2]
+    into = rel_t @ teeth[2:4]
+    along = rel_t @ teeth[4:6]
+    near = (along > -teeth[7]) & (along < teeth[6] + teeth[7]) & (free | (teeth[8] > 0))
+    through = jnp.where(near, jnp.maximum(teeth[7] - into, 0.0), 0.0)
+    return jnp.concatenate([
+        weights[0] * signed[None],
+        weights[1] * (part - under),
+        weights[2] * (med[3] - root),
+        tip_weight * (med[0] - tip),
+        weights[3] * (theta[2:] - angles_ref),
+        weights[0] * excess,
+        weights[0] * through,
+    ])
+
+
+@jax.jit
+def _ray_field(vector, origin, direction, steps):
+    """Field along ``origin + s * direction`` for the distances ``steps`` (mm)."""
+    params = ShapeParams.from_vector(vector)
+    pts2 = origin[None, :] + steps[:, None] * direction[None, :]
+    pts = jnp.concatenate([pts2, jnp.zeros((steps.shape[0], 1))], axis=1)
+    return field_from_skeleton(skeleton(params), params.rho, pts)
+
+
+_RAY_STEPS = np.linspace(0.0, 30.0, 601)
+
+
+def surface_distance(vector: np.ndarray, origin: np.ndarray, direction: np.ndarray) -> float:
+    """Distance (mm) from an inside point along a sagittal direction to the surface f = V0."""
+    f = np.asarray(_ray_field(jnp.asarray(vector), jnp.asarray(origin, dtype=float),
+                              jnp.asarray(direction, dtype=float), jnp.asarray(_RAY_STEPS)))
+    v0 = float(vector[IDX["V0"]])
+    outside = np.nonzero(f < v0)[0]
+    if outside.size == 0:
+        return float(_RAY_STEPS[-1])
+    k = int(outside[0])
+    if k == 0:
+        return 0.0
+    f0, f1 = f[k - 1], f[k]
+    s0, s1 = _RAY_STEPS[k - 1], _RAY_STEPS[k]
+    return float(s0 + (f0 - v0) / (f0 - f1) * (s1 - s0))
+
+
+def contact_point(site: ContactSite, palate: Palate) -> tuple[np.ndarray, np.ndarray]:
+    """Sagittal contact point (mm) and the outward normal (away from the tongue) there."""
+    if site.surface == "teeth":
+        up = np.asarray(palate.teeth_up)[:2]
+        point = np.asarray(palate.teeth_origin)[:2] + site.where * float(palate.teeth_height) * up
+        return point, -np.asarray(palate.teeth_normal)[:2]
+    if site.surface == "dome":
+        phi = math.radians(site.where)
+        n = np.array([math.cos(phi), math.sin(phi)])
+        return np.asarray(palate.center)[:2] + float(palate.radius) * n, n
+    raise ValueError(f"ContactSite.surface must be 'teeth' or 'dome', got {site.surface!r}")
+
+
+def solve_contact(body: np.ndarray, site: ContactSite, depth_mm: float, palate: Palate, *,
+                  weights: tuple[float, float, float, float, float]) -> np.ndarray:
+    """Pose ``body`` so that its surface passes ``depth_mm`` beyond the contact site.
+
+    Moves the tip position and the three median angles (lengths, laterals and charge stay);
+    least squares over: the field at the aimed point ``site + depth * n`` equals ``V0``
+    (``n`` the outward palate normal), the site's part of the median lies under it, and the
+    root, the tip (for dorsal contacts) and the angles stay near the body's; median points off
+    the contact edge keep their surface inside the dome, and behind the teeth (for a dome
+    contact the contact edge too).
+    """
+    point, normal = contact_point(site, palate)
+    aim = point + depth_mm * normal
+    base = np.asarray(body, dtype=float)
+    med_ref = np.asarray(_median_xy(jnp.asarray(base)))
+    angles_ref = base[[IDX["a1"], IDX["a2"], IDX["a3"]]]
+    offset = float(base[IDX["rho"]] / base[IDX["V0"]])
+    dome = np.array([*np.asarray(palate.center)[:2], float(palate.radius) - offset])
+    teeth = np.array([*np.asarray(palate.teeth_origin)[:2], *np.asarray(palate.teeth_normal)[:2],
+                      *np.asarray(palate.teeth_up)[:2], float(palate.teeth_height), offset,
+                      0.0 if site.surface == "teeth" else 1.0])
+    args = (jnp.asarray(base), jnp.asarray(aim), jnp.asarray(normal), jnp.asarray(med_ref[3]),
+            jnp.asarray(med_ref[0]), jnp.asarray(angles_ref), site.edge, float(site.fraction),
+            jnp.asarray(weights, dtype=float), jnp.asarray(dome), jnp.asarray(teeth))
+    lower = np.array([-np.inf, -np.inf, -0.8, -0.8, -0.8])
+    upper = np.array([np.inf, np.inf, 1.8, 2.2, 2.2])
+    theta0 = np.clip(base[_SOLVED], lower + 1e-9, upper - 1e-9)
+    # Finite-difference Jacobian: differentiating through the field would cost a much larger
+    # compile than the few extra residual evaluations.
+    sol = least_squares(lambda t: np.asarray(_contact_residual(jnp.asarray(t), *args)), theta0,
+                        jac="2-point", diff_step=1e-7, bounds=(lower, upper), method="trf",
+                        xtol=1e-9, ftol=1e-9, max_nfev=100)
+    v = base.copy()
+    v[_SOLVED] = sol.x
+    return v
+
+
+def _median_xy(vector: jnp.ndarray) -> jnp.ndarray:
+    return skeleton(ShapeParams.from_vector(vector))[:4, :2]
+
+
+# ---------------------------------------------------------------------- the targets
+class TongueTargets:
+    """Per-phoneme tongue targets for a palate and a configuration.
+
+    Parameters
+    ----------
+    palate : Palate, optional
+        Contact geometry; default :meth:`Palate.default`.
+    config : CoarticulationConfig, optional
+    vowels : {ARPAbet: ShapeParams}, optional
+        Anchor vowels; default the seven presets of :mod:`jtongue.presets`.
+    neutral : ShapeParams, optional
+        Rest / reference tongue; default :meth:`ShapeParams.default`.
+
+    Notes
+    -----
+    Consonant targets are solved once per (phoneme, body reference) and cached on the instance.
+    """
+
+    def __init__(self, *, palate: Palate | None = None,
+                 config: CoarticulationConfig | None = None,
+                 vowels: Mapping[str, ShapeParams] | None = None,
+                 neutral: ShapeParams | None = None) -> None:
+        self.palate = palate if palate is not None else Palate.default()
+        self.config = config if config is not None else CoarticulationConfig()
+        if vowels is None:
+            from .. import presets
+
+            vowels = {name: presets.load(name) for name in presets.names()}
+        self.space = VowelSpace(vowels)
+        self.neutral_params = neutral if neutral is not None else ShapeParams.default()
+        self.neutral = np.asarray(self.neutral_params.as_vector(), dtype=float)
+        self._cache: dict[tuple, np.ndarray] = {}
+
+    # -- vowels -----------------------------------------------------------------------
+    def vowel_shape(self, height: float, backness: float) -> np.ndarray:
+        """Uncompressed vowel-space vector at (height, backness)."""
+        return self.space.vector(height, backness)
+
+    def vowel(self, phoneme: str, part: str = "") -> np.ndarray:
+        """Target vector of a vowel (or a diphthong's nucleus/glide), compression applied."""
+        key = ("V", phoneme, part)
+        if key not in self._cache:
+            h, b = vowel_coordinates(phoneme, part)
+            shape = self.vowel_shape(h, b)
+            kappa = compression_of(phoneme, part, self.config)
+            self._cache[key] = apply_compression(shape, kappa, self.neutral,
+                                                 strength=self.config.compression_strength)
+        return self._cache[key]
+
+    # -- consonants -------------------------------------------------------------------
+    def has_target(self, phoneme: str) -> bool:
+        """False for bilabials, labiodentals, /h/ and pauses."""
+        p = INVENTORY[phoneme]
+        return p.is_vowel or (p.kind == "consonant" and p.place not in NO_TONGUE_PLACES)
+
+    def site(self, phoneme: str) -> ContactSite:
+        """Contact site of a consonant."""
+        key = "R" if phoneme == "R" else INVENTORY[phoneme].place
+        return self.config.contacts[key]
+
+    def deformability(self, phoneme: str) -> float:
+        key = "R" if phoneme == "R" else INVENTORY[phoneme].place
+        return float(self.config.tongue_deformability.get(key, 0.0))
+
+    def consonant(self, phoneme: str, context: np.ndarray | None = None) -> np.ndarray:
+        """Target vector of a consonant whose vowel context is ``context`` (or none)."""
+        d = self.deformability(phoneme) if context is not None else 0.0
+        body = self.neutral if context is None else self.neutral + d * (context - self.neutral)
+        key = ("C", phoneme, tuple(np.round(body, 9)))
+        if key in self._cache:
+            return self._cache[key]
+        cfg = self.config
+        body = apply_compression(body, compression_of(phoneme, "", cfg), self.neutral,
+                                 strength=cfg.compression_strength)
+        if phoneme == "L":
+            for name in ("c4", "c5"):
+                body[IDX[name]] -= cfg.lateral_lowering_rad
+        manner = INVENTORY[phoneme].manner or "stop"
+        depth = float(cfg.contact_depth_mm.get(manner, 0.0))
+        target = solve_contact(body, self.site(phoneme), depth, self.palate,
+                               weights=cfg.contact_weights)
+        self._cache[key] = target
+        return target
+
+    # -- any phoneme ------------------------------------------------------------------
+    def target(self, phoneme: str, *, part: str = "",
+               context: np.ndarray | None = None) -> np.ndarray | None:
+        """Target vector (FIELDS order) of a phoneme, or ``None`` if it has no tongue target."""
+        if phoneme not in INVENTORY:
+            raise ValueError(f"unknown phoneme {phoneme!r}")
+        if not self.has_target(phoneme):
+            return None
+        if INVENTORY[phoneme].is_vowel:
+            return self.vowel(phoneme, part)
+        return self.consonant(phoneme, context)
+
+    def params(self, phoneme: str, **kwargs) -> ShapeParams | None:
+        """:meth:`target` as :class:`ShapeParams`."""
+        v = self.target(phoneme, **kwargs)
+        return None if v is None else ShapeParams.from_vector(jnp.asarray(v))
+
+
+@lru_cache(maxsize=4)
+def default_targets() -> TongueTargets:
+    """Targets for the default palate, config and presets (cached; call
+    ``default_targets.cache_clear()`` after the presets change)."""
+    return TongueTargets()
