@@ -36,6 +36,8 @@ from typing import Any
 
 import numpy as np
 
+from jtongue import InputError
+
 
 @dataclass(frozen=True)
 class Calibration:
@@ -83,18 +85,18 @@ class Calibration:
     def from_mapping(cls, doc: Mapping[str, Any], *, source: str = "calibration") -> Calibration:
         """Parse a sidecar document (see the module docstring); ``ValueError`` when invalid."""
         if not isinstance(doc, Mapping):
-            raise ValueError(f"{source}: calibration must be a JSON object")
+            raise InputError(f"{source}: calibration must be a JSON object")
         mm_per_px = _positive_number(doc, "mm_per_px", source)
         origin = _vector(doc, "origin_px", 2, source)
         if doc.get("px_from_mm") is not None:
             try:
                 m = np.asarray(doc["px_from_mm"], dtype=float)
             except (TypeError, ValueError) as exc:
-                raise ValueError(f"{source}: px_from_mm must be a 2x3 array of numbers") from exc
+                raise InputError(f"{source}: px_from_mm must be a 2x3 array of numbers") from exc
             if m.shape != (2, 3) or not np.all(np.isfinite(m)):
-                raise ValueError(f"{source}: px_from_mm must be a 2x3 array of finite numbers")
+                raise InputError(f"{source}: px_from_mm must be a 2x3 array of finite numbers")
             if abs(np.linalg.det(m[:, :2])) < 1e-12:
-                raise ValueError(f"{source}: px_from_mm is singular")
+                raise InputError(f"{source}: px_from_mm is singular")
             _check_consistent(m, mm_per_px, origin, source)
         else:
             s = 1.0 / mm_per_px
@@ -103,24 +105,24 @@ class Calibration:
         if doc.get("image_size_px") is not None:
             w, h = _vector(doc, "image_size_px", 2, source)
             if w < 1 or h < 1 or w != int(w) or h != int(h):
-                raise ValueError(f"{source}: image_size_px must be two positive integers")
+                raise InputError(f"{source}: image_size_px must be two positive integers")
             size = (int(w), int(h))
         area = None
         if doc.get("plot_area_px") is not None:
             try:
                 area = np.asarray(doc["plot_area_px"], dtype=float)
             except (TypeError, ValueError) as exc:
-                raise ValueError(f"{source}: plot_area_px must be a list of [col, row]") from exc
+                raise InputError(f"{source}: plot_area_px must be a list of [col, row]") from exc
             if area.ndim != 2 or area.shape[1] != 2 or len(area) < 3:
-                raise ValueError(f"{source}: plot_area_px must be >= 3 [col, row] corners")
+                raise InputError(f"{source}: plot_area_px must be >= 3 [col, row] corners")
         tip = np.array([1.0, 0.0])
         if doc.get("tip_direction") is not None:
             tip = _vector(doc, "tip_direction", 2, source)
             if np.linalg.norm(tip) == 0:
-                raise ValueError(f"{source}: tip_direction must not be zero")
+                raise InputError(f"{source}: tip_direction must not be zero")
         curves = doc.get("curves") or []
         if not isinstance(curves, list) or not all(isinstance(c, Mapping) for c in curves):
-            raise ValueError(f"{source}: curves must be a list of objects")
+            raise InputError(f"{source}: curves must be a list of objects")
         return cls(m, source=source, image_size_px=size, plot_area_px=area,
                    tip_direction=tip, curves=list(curves), document=dict(doc))
 
@@ -131,17 +133,17 @@ class Calibration:
         try:
             text = path.read_text()
         except OSError as exc:
-            raise ValueError(f"cannot read calibration file {path}: {exc.strerror or exc}") from exc
+            raise InputError(f"cannot read calibration file {path}: {exc.strerror or exc}") from exc
         try:
             doc = json.loads(text)
         except json.JSONDecodeError as exc:
-            raise ValueError(f"calibration file {path}: not valid JSON ({exc})") from exc
+            raise InputError(f"calibration file {path}: not valid JSON ({exc})") from exc
         return cls.from_mapping(doc, source=str(path))
 
     def check_image(self, width: int, height: int, image: str) -> None:
         """Raise ``ValueError`` when the image size disagrees with ``image_size_px``."""
         if self.image_size_px is not None and self.image_size_px != (width, height):
-            raise ValueError(
+            raise InputError(
                 f"{self.source}: image_size_px {list(self.image_size_px)} does not match the "
                 f"image {image} ({width} x {height} px): calibration is for another image"
             )
@@ -149,33 +151,33 @@ class Calibration:
 
 def _positive_number(doc: Mapping[str, Any], key: str, source: str) -> float:
     if key not in doc:
-        raise ValueError(f"{source}: calibration has no {key!r}")
+        raise InputError(f"{source}: calibration has no {key!r}")
     v = doc[key]
     if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v <= 0:
-        raise ValueError(f"{source}: {key} must be a positive number of mm, got {v!r}")
+        raise InputError(f"{source}: {key} must be a positive number of mm, got {v!r}")
     return float(v)
 
 
 def _vector(doc: Mapping[str, Any], key: str, n: int, source: str) -> np.ndarray:
     if key not in doc:
-        raise ValueError(f"{source}: calibration has no {key!r}")
+        raise InputError(f"{source}: calibration has no {key!r}")
     v = doc[key]
     ok = isinstance(v, list | tuple) and len(v) == n and all(
         isinstance(x, int | float) and not isinstance(x, bool) and np.isfinite(x) for x in v)
     if not ok:
-        raise ValueError(f"{source}: {key} must be a list of {n} finite numbers, got {v!r}")
+        raise InputError(f"{source}: {key} must be a list of {n} finite numbers, got {v!r}")
     return np.asarray(v, dtype=float)
 
 
 def _check_consistent(m: np.ndarray, mm_per_px: float, origin: np.ndarray, source: str) -> None:
     if np.max(np.abs(m[:, 2] - origin)) > 0.01:
-        raise ValueError(
+        raise InputError(
             f"{source}: inconsistent calibration: origin_px {origin.tolist()} differs from the "
             f"translation of px_from_mm {m[:, 2].round(3).tolist()}"
         )
     scale = 1.0 / np.sqrt(abs(np.linalg.det(m[:, :2])))
     if abs(scale - mm_per_px) > 1e-3 * mm_per_px:
-        raise ValueError(
+        raise InputError(
             f"{source}: inconsistent calibration: mm_per_px {mm_per_px} differs from the scale "
             f"of px_from_mm ({scale:.6g} mm/px)"
         )
@@ -203,7 +205,7 @@ def resolve_calibration(image_path: str | os.PathLike,
         return Calibration.from_json(calibration)
     side = sidecar_path(image_path)
     if not side.is_file():
-        raise ValueError(
+        raise InputError(
             f"no calibration for {image_path}: expected the sidecar {side} (with mm_per_px and "
             f"origin_px) or an explicit calibration"
         )

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from jtongue import InputError
 from jtongue._io import write_bytes_atomic, write_text_atomic
 
 from .degrade import apply_raster, degrade_sidecar, random_degradation
@@ -68,7 +69,7 @@ def _curves(name: str, *, linewidth_px: float | None = None,
 def render_clean(name: str) -> tuple[np.ndarray, dict]:
     """The clean image and sidecar of one dataset entry (a vowel name or ``"overlay"``)."""
     if name not in IMAGE_NAMES:
-        raise ValueError(f"unknown figure-4 image {name!r}; valid: {list(IMAGE_NAMES)}")
+        raise InputError(f"unknown figure-4 image {name!r}; valid: {list(IMAGE_NAMES)}")
     curves = _curves(name)
     if name == "overlay":
         return render_image(curves, texts=overlay_numbers(curves), title=OVERLAY_TITLE)
@@ -78,7 +79,7 @@ def render_clean(name: str) -> tuple[np.ndarray, dict]:
 def render_degraded(name: str, seed: int) -> tuple[bytes, dict]:
     """The degraded JPEG bytes and sidecar of one entry, drawn from ``(seed, entry number)``."""
     if name not in IMAGE_NAMES:
-        raise ValueError(f"unknown figure-4 image {name!r}; valid: {list(IMAGE_NAMES)}")
+        raise InputError(f"unknown figure-4 image {name!r}; valid: {list(IMAGE_NAMES)}")
     rng = np.random.default_rng([int(seed), IMAGE_NAMES.index(name)])
     base = _curves(name)
     deg = random_degradation(rng, base, overlay=name == "overlay")
@@ -116,15 +117,15 @@ def write_dataset(out_dir: str | os.PathLike, *, seed: int = DEFAULT_SEED,
         Every file written (images and sidecars, then the manifest).
     """
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        raise InputError(f"seed must be a non-negative integer, got {seed!r}")
     unknown = [n for n in names if n not in IMAGE_NAMES]
     if unknown:
-        raise ValueError(f"unknown figure-4 image(s) {unknown}; valid: {list(IMAGE_NAMES)}")
+        raise InputError(f"unknown figure-4 image(s) {unknown}; valid: {list(IMAGE_NAMES)}")
     out = Path(out_dir)
     if not out.parent.is_dir():
-        raise ValueError(f"cannot write dataset to {out}: folder {out.parent} does not exist")
+        raise InputError(f"cannot write dataset to {out}: folder {out.parent} does not exist")
     if out.exists() and not out.is_dir():
-        raise ValueError(f"cannot write dataset to {out}: it is a file")
+        raise InputError(f"cannot write dataset to {out}: it is a file")
     (out / "clean").mkdir(parents=True, exist_ok=True)
     (out / "degraded").mkdir(parents=True, exist_ok=True)
     written = []
@@ -155,7 +156,7 @@ def dataset_path(relative: str = "") -> Path:
     root = Path(str(resources.files("data_synthetic").joinpath("figure4")))
     path = root / relative
     if not path.exists():
-        raise ValueError(f"{relative!r} is not part of the figure-4 dataset under {root} "
+        raise InputError(f"{relative!r} is not part of the figure-4 dataset under {root} "
                          f"(regenerate it with `jtongue synth --out {root}`)")
     return path
 
@@ -170,14 +171,14 @@ def load_truth(image_path: str | os.PathLike, curve: int | None = None) -> np.nd
     try:
         doc = json.loads(side.read_text())
     except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"cannot read the sidecar {side}: {exc}") from exc
+        raise InputError(f"cannot read the sidecar {side}: {exc}") from exc
     curves = doc.get("curves") or []
     if curve is None:
         if len(curves) != 1:
-            raise ValueError(f"{side} holds {len(curves)} curves; pass curve=K")
+            raise InputError(f"{side} holds {len(curves)} curves; pass curve=K")
         return np.asarray(curves[0]["points_mm"], dtype=np.float64)
     for c in curves:
         if c.get("index") == curve:
             return np.asarray(c["points_mm"], dtype=np.float64)
     have = [c.get("index") for c in curves]
-    raise ValueError(f"{side}: no curve with index {curve}; have {have}")
+    raise InputError(f"{side}: no curve with index {curve}; have {have}")

@@ -52,6 +52,8 @@ from typing import Any
 
 import numpy as np
 
+from jtongue import InputError
+
 from .calibration import Calibration, resolve_calibration
 from .outlines import arc_length, resample_polyline
 
@@ -99,15 +101,15 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
 
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"image {path} does not exist or is not a file")
+        raise InputError(f"image {path} does not exist or is not a file")
     try:
         with warnings.catch_warnings():  # imageio's plugin probing warns about legacy plugins
             warnings.simplefilter("ignore", DeprecationWarning)
             img = np.asarray(iio.imread(path))
     except Exception as exc:  # imageio raises many types for undecodable files
-        raise ValueError(f"cannot read image {path}: {exc}") from exc
+        raise InputError(f"cannot read image {path}: {exc}") from exc
     if img.size == 0 or img.ndim not in (2, 3) or min(img.shape[:2]) < 8:
-        raise ValueError(f"image {path} is empty or not a single 2-D image (shape {img.shape})")
+        raise InputError(f"image {path} is empty or not a single 2-D image (shape {img.shape})")
     if img.dtype == bool:
         img = img.astype(np.float64)
     elif np.issubdtype(img.dtype, np.integer):
@@ -117,7 +119,7 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
         if np.nanmax(img) > 1.0:
             img = img / 255.0
     if not np.all(np.isfinite(img)):
-        raise ValueError(f"image {path} contains non-finite values")
+        raise InputError(f"image {path} contains non-finite values")
     if img.ndim == 2:
         img = img[..., None]
     channels = img.shape[2]
@@ -128,7 +130,7 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
     if channels == 1:
         img = np.repeat(img, 3, axis=2)
     elif channels != 3:
-        raise ValueError(f"image {path} has {img.shape[2]} channels; expected 1-4")
+        raise InputError(f"image {path} has {img.shape[2]} channels; expected 1-4")
     return np.clip(img, 0.0, 1.0)
 
 
@@ -138,7 +140,7 @@ def _hex_to_rgb(color: Any, where: str) -> np.ndarray:
     try:
         return np.asarray(mcolors.to_rgb(color), dtype=np.float64)
     except (ValueError, TypeError) as exc:
-        raise ValueError(f"{where}: {color!r} is not a colour") from exc
+        raise InputError(f"{where}: {color!r} is not a colour") from exc
 
 
 # ---------------------------------------------------------------------------- ink weights
@@ -159,10 +161,10 @@ def ink_weight(rgb: np.ndarray, target: np.ndarray, others: list[np.ndarray]) ->
     """
     paper = np.median(rgb[::4, ::4].reshape(-1, 3), axis=0)
     if paper.mean() < 0.5:
-        raise ValueError("the image background is dark; expected a dark curve on light paper")
+        raise InputError("the image background is dark; expected a dark curve on light paper")
     t = paper - target
     if np.linalg.norm(t) < 0.15:
-        raise ValueError(f"the curve colour {target.round(3).tolist()} is too close to the paper "
+        raise InputError(f"the curve colour {target.round(3).tolist()} is too close to the paper "
                          f"colour {paper.round(3).tolist()} to be traced")
     a = paper.astype(np.float32) - rgb.astype(np.float32)
     sq = np.einsum("ijk,ijk->ij", a, a)
@@ -235,7 +237,7 @@ def ink_mask(weight: np.ndarray, *, plot_area: np.ndarray | None = None,
         weight = np.where(_plot_area_mask(weight.shape, plot_area, 3), weight, 0.0)
     values = weight[weight > 0.1]
     if values.size < 20:
-        raise ValueError("no curve found: the image has no ink of the curve's colour")
+        raise InputError("no curve found: the image has no ink of the curve's colour")
     strong = float(np.percentile(values, 99.0))
     high = float(np.clip(0.6 * strong, 0.2, 0.75))
     high = max(high, floor + 0.15)
@@ -253,7 +255,7 @@ def ink_mask(weight: np.ndarray, *, plot_area: np.ndarray | None = None,
     seeded[0] = False
     mask = seeded[labels]
     if not mask.any():
-        raise ValueError("no curve found: no stroke is dark enough")
+        raise InputError("no curve found: no stroke is dark enough")
     return mask, strong
 
 
@@ -612,7 +614,7 @@ def _select_color(cal: Calibration, curve: int | None, where: str) -> tuple[str,
         else:
             matches = [c for c in described if c.get("index") == curve]
             if not matches:
-                raise ValueError(
+                raise InputError(
                     f"{where}: curve {curve} does not exist; the image's curves are {indices}"
                 )
             entry = matches[0]
@@ -621,7 +623,7 @@ def _select_color(cal: Calibration, curve: int | None, where: str) -> tuple[str,
         return target, others, entry.get("index")
     if len(described) > 1:
         names = ", ".join(f"{c.get('index')} {c.get('vowel', '')}".strip() for c in described)
-        raise ValueError(f"{where} holds {len(described)} curves ({names}); pass curve=K "
+        raise InputError(f"{where} holds {len(described)} curves ({names}); pass curve=K "
                          f"(--curve K) to choose one")
     return "#000000", [], None
 
@@ -636,7 +638,7 @@ def _crop_to_plot_area(rgb: np.ndarray, area: np.ndarray | None
     c1, r1 = int(np.ceil(area[:, 0].max())) + 2, int(np.ceil(area[:, 1].max())) + 2
     c1, r1 = min(c1, w), min(r1, h)
     if c1 - c0 < 8 or r1 - r0 < 8:
-        raise ValueError(f"plot_area_px {area.round(1).tolist()} lies outside the image "
+        raise InputError(f"plot_area_px {area.round(1).tolist()} lies outside the image "
                          f"({w} x {h} px)")
     offset = np.array([c0, r0], dtype=np.float64)
     return rgb[r0:r1, c0:c1], offset, area - offset
@@ -676,7 +678,7 @@ def _candidate_chains(mask: np.ndarray, px_per_mm: float, colour_known: bool,
         chains = _link_chains(big, 4.0 * gap, strict_beyond=gap)
     if not any(c.data_length >= min_length_mm * px_per_mm for c in chains):
         longest = max((c.data_length for c in chains), default=0.0) / px_per_mm
-        raise ValueError(f"no curve found: the longest stroke is {longest:.1f} mm, shorter "
+        raise InputError(f"no curve found: the longest stroke is {longest:.1f} mm, shorter "
                          f"than min_length_mm={min_length_mm}")
     candidates = [c for c in chains if c.data_length >= min_length_mm * px_per_mm]
     return sorted(candidates, key=lambda c: -c.data_length)
@@ -689,13 +691,13 @@ def _choose(candidates: list[_Chain], descriptions: tuple[str, ...], curve: int 
         return candidates[0], index
     if index is None and curve is not None:
         if not 1 <= curve <= len(candidates):
-            raise ValueError(f"{where}: curve {curve} does not exist; found "
+            raise InputError(f"{where}: curve {curve} does not exist; found "
                              f"{len(candidates)} candidate curve(s) (1..{len(candidates)})")
         return candidates[curve - 1], int(curve)
     listing = "; ".join(f"{i + 1}: {d}" for i, d in enumerate(descriptions))
     hint = ("pass curve=K (--curve K) to pick one, or crop the image" if index is None else
             "the curve is broken into pieces further apart than max_gap_mm; raise it")
-    raise ValueError(f"{where}: found {len(candidates)} separate candidate curves "
+    raise InputError(f"{where}: found {len(candidates)} separate candidate curves "
                      f"({listing}); {hint}")
 
 
@@ -705,11 +707,11 @@ def trace(image_path: str | os.PathLike, calibration: Any = None, curve: int | N
     """Digitise one curve of a contour image and report how (see :func:`digitize`)."""
     where = str(image_path)
     if curve is not None and (isinstance(curve, bool) or not isinstance(curve, int | np.integer)):
-        raise ValueError(f"curve must be an integer index, got {curve!r}")
+        raise InputError(f"curve must be an integer index, got {curve!r}")
     for name, value in (("spacing_mm", spacing_mm), ("max_gap_mm", max_gap_mm),
                         ("min_length_mm", min_length_mm)):
         if not (np.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be a positive number of mm, got {value}")
+            raise InputError(f"{name} must be a positive number of mm, got {value}")
     rgb = read_image(image_path)
     cal = resolve_calibration(image_path, calibration)
     cal.check_image(rgb.shape[1], rgb.shape[0], where)
@@ -724,7 +726,7 @@ def trace(image_path: str | os.PathLike, calibration: Any = None, curve: int | N
         candidates = _candidate_chains(mask, px_per_mm, index is not None, max_gap_mm,
                                        min_length_mm)
     except ValueError as exc:
-        raise ValueError(f"{where}: {exc}") from exc
+        raise InputError(f"{where}: {exc}") from exc
     descriptions = tuple(_describe(c, cal, offset) for c in candidates)
     chosen, chosen_index = _choose(candidates, descriptions, curve, index, where)
     half_width = float(np.clip(2.0 * np.median(_distance_to_ink(mask, chosen.points)) + 2.5,

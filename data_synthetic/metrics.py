@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from jtongue import InputError
+
 
 def point_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
     """Distance (same unit as the input) from each point to the nearest segment of a polyline.
@@ -23,7 +25,7 @@ def point_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
     a = np.asarray(polyline, dtype=float)[:-1]
     b = np.asarray(polyline, dtype=float)[1:]
     if len(a) == 0:
-        raise ValueError("polyline needs at least 2 points")
+        raise InputError("polyline needs at least 2 points")
     ab = b - a
     best = np.full(len(p), np.inf)
     # chunk over points so that the (N, M) temporaries stay small

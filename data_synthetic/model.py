@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 import jtongue
+from jtongue import InputError
 from jtongue.model import FIELDS, ShapeParams
 
 #: Half-width of the uniform perturbation of each field around the base parameters, in the
@@ -124,7 +125,7 @@ def random_params(seed: int | np.random.Generator, *, base: ShapeParams | None =
         If ``scale`` is negative or no draw in ``max_tries`` stays inside the palate.
     """
     if not (np.isfinite(scale) and scale >= 0):
-        raise ValueError(f"scale must be a non-negative number, got {scale}")
+        raise InputError(f"scale must be a non-negative number, got {scale}")
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     base = ShapeParams.default() if base is None else base.validate()
     palate = jtongue.Palate.default() if palate is None else palate
@@ -133,7 +134,7 @@ def random_params(seed: int | np.random.Generator, *, base: ShapeParams | None =
         params = ShapeParams.from_dict(_perturb(base_values, rng, scale))
         if _inside_palate(params, palate, tol_mm):
             return params
-    raise ValueError(
+    raise InputError(
         f"random_params: no draw out of {max_tries} stayed inside the palate "
         f"(scale={scale}, tol_mm={tol_mm}); reduce scale or move base further inside"
     )
@@ -157,7 +158,7 @@ def vowel_sequence(n: int = 64, *, vowels: tuple[str, ...] = ("IY", "AA", "UW", 
     from jtongue import presets
 
     if n < 2 or len(vowels) < 2:
-        raise ValueError("vowel_sequence: need n >= 2 frames and at least two vowels")
+        raise InputError("vowel_sequence: need n >= 2 frames and at least two vowels")
     vecs = [np.asarray(presets.load(k).as_vector()) for k in vowels]
     rng = np.random.default_rng(seed)
     contours, params = [], []

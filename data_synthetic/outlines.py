@@ -49,6 +49,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from jtongue import InputError
+
 #: The seven vowels in the paper's figure-4 order: number, ARPAbet, IPA, key word.
 FIGURE4_VOWELS: tuple[tuple[int, str, str, str], ...] = (
     (1, "IY", "i", "heed"),
@@ -109,7 +111,7 @@ def _resolve(name: str) -> str:
     for _, arpa, ipa, word in FIGURE4_VOWELS:
         if name in (ipa, word):
             return arpa
-    raise ValueError(
+    raise InputError(
         f"unknown vowel {name!r}; valid names are {list(VOWEL_ORDER)} "
         f"(or the IPA symbols / key words of figure 4)"
     )
@@ -162,7 +164,7 @@ def vowel_outline(name: str, *, spacing_mm: float = 0.5) -> np.ndarray:
         Points of the outline in the project frame; first the root end, last the tip.
     """
     if not (np.isfinite(spacing_mm) and spacing_mm > 0):
-        raise ValueError(f"spacing_mm must be a positive number of mm, got {spacing_mm}")
+        raise InputError(f"spacing_mm must be a positive number of mm, got {spacing_mm}")
     key = _resolve(name)
     dense = _wobble(_spline(np.asarray(CONTROL_POINTS[key], dtype=np.float64)), key)
     return resample_polyline(dense, spacing_mm)

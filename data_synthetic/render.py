@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from jtongue import InputError
+
 from .outlines import FIGURE4_VOWELS, VOWEL_ORDER, arc_length, vowel_outline
 
 #: Sidecar format name and version.
@@ -75,11 +77,11 @@ class Canvas:
     def __post_init__(self):
         left, top, width, height = self.plot_px
         if left < 0 or top < 0 or left + width > self.size_px[0] or top + height > self.size_px[1]:
-            raise ValueError(f"Canvas.plot_px {self.plot_px} does not fit the image {self.size_px}")
+            raise InputError(f"Canvas.plot_px {self.plot_px} does not fit the image {self.size_px}")
         sx = (self.xlim[1] - self.xlim[0]) / width
         sy = (self.ylim[1] - self.ylim[0]) / height
         if not (sx > 0 and abs(sx - sy) <= 1e-12 * sx):
-            raise ValueError(f"Canvas: pixels must be square, got {sx} x {sy} mm")
+            raise InputError(f"Canvas: pixels must be square, got {sx} x {sy} mm")
 
     @property
     def mm_per_px(self) -> float:
@@ -147,7 +149,7 @@ class TextSpec:
 def _dash_pattern(style: str) -> tuple[float, ...] | None:
     styles = dict(OVERLAY_STYLES)
     if style not in styles:
-        raise ValueError(f"unknown line style {style!r}; valid: {sorted(styles)}")
+        raise InputError(f"unknown line style {style!r}; valid: {sorted(styles)}")
     return styles[style]
 
 
@@ -292,7 +294,7 @@ def vowel_meta(key: str) -> dict:
     for index, arpa, ipa, word in FIGURE4_VOWELS:
         if arpa == key:
             return {"index": index, "vowel": arpa, "ipa": ipa, "word": word}
-    raise ValueError(f"unknown vowel {key!r}; valid: {list(VOWEL_ORDER)}")
+    raise InputError(f"unknown vowel {key!r}; valid: {list(VOWEL_ORDER)}")
 
 
 def vowel_curve(key: str, *, color: str = "#000000", style: str = "solid",

@@ -9,15 +9,17 @@ import sys
 import warnings
 from pathlib import Path
 
+from jtongue import InputError
+
 
 def _check_out(path: str | None, suffixes: tuple[str, ...], what: str) -> None:
     if path is None:
         return
     p = Path(path)
     if not p.parent.is_dir():
-        raise ValueError(f"cannot write {path}: folder {p.parent} does not exist")
+        raise InputError(f"cannot write {path}: folder {p.parent} does not exist")
     if p.suffix.lower() not in suffixes:
-        raise ValueError(f"cannot write {path}: {what} must end in {' or '.join(suffixes)}")
+        raise InputError(f"cannot write {path}: {what} must end in {' or '.join(suffixes)}")
 
 
 def _positive_int(text: str) -> int:
@@ -97,7 +99,7 @@ def cmd_presets(args: argparse.Namespace) -> int:
 
     out = args.out
     if out is not None and not Path(out).is_dir():
-        raise ValueError(f"preset folder {out} does not exist")
+        raise InputError(f"preset folder {out} does not exist")
     path, results = build_presets(out)
     for name, r in results.items():
         print(f"{name}: two-sided RMS {r.rms_mm:.3f} mm (max {r.max_mm:.3f})")

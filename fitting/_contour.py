@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from jtongue import InputError
+
 #: Fewest points a contour may have.
 MIN_POINTS = 10
 #: Extents (mm) outside which a tongue contour in millimetres is implausible.
@@ -241,10 +243,10 @@ def _checked(contour_mm, name: str) -> tuple[np.ndarray, bool]:
     whether they were reversed."""
     P = np.asarray(contour_mm, dtype=float)
     if P.ndim != 2 or P.shape[1] != 2:
-        raise ValueError(f"{name}: expected an (N, 2) array of x_mm, y_mm, got shape {P.shape}")
+        raise InputError(f"{name}: expected an (N, 2) array of x_mm, y_mm, got shape {P.shape}")
     if not np.all(np.isfinite(P)):
         bad = int(np.argmax(~np.all(np.isfinite(P), axis=1)))
-        raise ValueError(f"{name}: point {bad} is not finite ({P[bad].tolist()})")
+        raise InputError(f"{name}: point {bad} is not finite ({P[bad].tolist()})")
     step = np.linalg.norm(np.diff(P, axis=0), axis=1)
     if np.any(step == 0):
         n_dup = int(np.sum(step == 0))
@@ -252,15 +254,15 @@ def _checked(contour_mm, name: str) -> tuple[np.ndarray, bool]:
                       stacklevel=3)
         P = P[np.concatenate([[True], step > 0])]
     if len(P) < MIN_POINTS:
-        raise ValueError(f"{name}: needs at least {MIN_POINTS} distinct points, got {len(P)}")
+        raise InputError(f"{name}: needs at least {MIN_POINTS} distinct points, got {len(P)}")
     order = np.lexsort((P[:, 1], P[:, 0]))
     if np.any(np.all(P[order[1:]] == P[order[:-1]], axis=1)):
-        raise ValueError(f"{name}: a point occurs twice along the contour; points must be "
+        raise InputError(f"{name}: a point occurs twice along the contour; points must be "
                          "ordered from one end to the other without revisiting")
     cross = _segments_intersect(P)
     if cross is not None:
         i, j = cross
-        raise ValueError(
+        raise InputError(
             f"{name}: the polyline crosses itself (segments {i}-{i + 1} and {j}-{j + 1}); "
             "points must be ordered along the contour"
         )

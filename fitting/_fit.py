@@ -30,6 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jtongue import InputError
 from jtongue.geometry import Palate
 from jtongue.model import (
     DEFAULT_TOPOLOGY,
@@ -758,14 +759,14 @@ TIP_MODES = ("auto", "visible", "missing")
 
 def _tip_visible(contour: Contour, tip: str) -> bool:
     if tip not in TIP_MODES:
-        raise ValueError(f"tip must be one of {TIP_MODES}, got {tip!r}")
+        raise InputError(f"tip must be one of {TIP_MODES}, got {tip!r}")
     return tip_is_visible(contour) if tip == "auto" else tip == "visible"
 
 
 def _check_max_steps(max_steps) -> None:
     # at least one step: the results are read from the solver state after its first step
     if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
-        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
+        raise InputError(f"max_steps must be a positive integer, got {max_steps!r}")
 
 
 def _check_free(free) -> tuple[str, ...]:
@@ -776,11 +777,11 @@ def _check_free(free) -> tuple[str, ...]:
     free = tuple(free)
     unknown = [k for k in free if k not in FIELDS]
     if unknown:
-        raise ValueError(f"free: unknown ShapeParams field(s) {unknown}; valid: {list(FIELDS)}")
+        raise InputError(f"free: unknown ShapeParams field(s) {unknown}; valid: {list(FIELDS)}")
     if not free:
-        raise ValueError("free: name at least one ShapeParams field to fit")
+        raise InputError("free: name at least one ShapeParams field to fit")
     if len(set(free)) != len(free):
-        raise ValueError(f"free: fields repeated in {list(free)}")
+        raise InputError(f"free: fields repeated in {list(free)}")
     return tuple(k for k in FIELDS if k in free)  # canonical order: one compile per set
 
 
@@ -1001,7 +1002,7 @@ def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
         solver), with a message naming what is wrong.
     """
     if solver not in SOLVERS:
-        raise ValueError(f"unknown solver {solver!r}; use one of {', '.join(SOLVERS)}")
+        raise InputError(f"unknown solver {solver!r}; use one of {', '.join(SOLVERS)}")
     _check_max_steps(max_steps)
     free = _check_free(free)
     contour = prepare_contour(contour_mm, name=name)
@@ -1097,15 +1098,15 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
     concurrent runs of these programs were seen to stall in XLA's CPU runtime (jax 0.10.2).
     """
     if solver not in SOLVERS:
-        raise ValueError(f"unknown solver {solver!r}; use one of {', '.join(SOLVERS)}")
+        raise InputError(f"unknown solver {solver!r}; use one of {', '.join(SOLVERS)}")
     _check_max_steps(max_steps)
     if tip not in TIP_MODES:
-        raise ValueError(f"tip must be one of {TIP_MODES}, got {tip!r}")
+        raise InputError(f"tip must be one of {TIP_MODES}, got {tip!r}")
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
-        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+        raise InputError(f"workers must be a positive integer, got {workers!r}")
     batch = list(batch)
     if not batch:
-        raise ValueError("batch: no contours given")
+        raise InputError("batch: no contours given")
     free = _check_free(free)
     if init is not None:
         init.validate()

@@ -10,6 +10,8 @@ import jax
 import jax.numpy as jnp
 import optimistix as optx
 
+from jtongue import InputError
+
 from ._fit import ATOL, LM_CUTOFFS, LM_INITIAL_STEP, RTOL, SOLVERS
 
 
@@ -97,4 +99,4 @@ def make_solver(name: str):
         return optx.GaussNewton(rtol=RTOL, atol=ATOL)
     if name == "bfgs":
         return optx.BFGS(rtol=RTOL, atol=ATOL)
-    raise ValueError(f"unknown solver {name!r}; use one of {', '.join(SOLVERS)}")
+    raise InputError(f"unknown solver {name!r}; use one of {', '.join(SOLVERS)}")

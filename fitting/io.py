@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from jtongue import InputError
+
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".gif")
 
 
@@ -24,13 +26,13 @@ def read_contour_csv(path: str | os.PathLike) -> dict[int | None, np.ndarray]:
     try:
         text = path.read_text()
     except OSError as exc:
-        raise ValueError(f"cannot read contour file {path}: {exc.strerror or exc}") from exc
+        raise InputError(f"cannot read contour file {path}: {exc.strerror or exc}") from exc
     rows = list(csv.reader(line for line in text.splitlines() if line.strip()))
     if not rows:
-        raise ValueError(f"{path}: the file is empty")
+        raise InputError(f"{path}: the file is empty")
     header = [h.strip().lower() for h in rows[0]]
     if "x_mm" not in header or "y_mm" not in header:
-        raise ValueError(f"{path}: expected a header with columns x_mm,y_mm (and optionally "
+        raise InputError(f"{path}: expected a header with columns x_mm,y_mm (and optionally "
                          f"frame), got {rows[0]}")
     ix, iy = header.index("x_mm"), header.index("y_mm")
     iframe = header.index("frame") if "frame" in header else None
@@ -40,10 +42,10 @@ def read_contour_csv(path: str | os.PathLike) -> dict[int | None, np.ndarray]:
             x, y = float(row[ix]), float(row[iy])
             f = int(float(row[iframe])) if iframe is not None else None
         except (ValueError, IndexError) as exc:
-            raise ValueError(f"{path}, line {lineno}: cannot read numbers from {row}") from exc
+            raise InputError(f"{path}, line {lineno}: cannot read numbers from {row}") from exc
         frames.setdefault(f, []).append((x, y))
     if not frames:
-        raise ValueError(f"{path}: no data rows")
+        raise InputError(f"{path}: no data rows")
     keys = sorted(frames) if iframe is not None else [None]
     return {k: np.asarray(frames[k], dtype=float) for k in keys}
 
@@ -53,7 +55,7 @@ def read_contour(path: str | os.PathLike, *, curve: int | None = None,
     """A contour (or a sequence) from a CSV file or an image (digitised)."""
     path = Path(path)
     if not path.exists():
-        raise ValueError(f"contour file {path} does not exist")
+        raise InputError(f"contour file {path} does not exist")
     if path.suffix.lower() in IMAGE_SUFFIXES:
         from data_synthetic import digitize
 

@@ -12,6 +12,7 @@ import os
 from importlib import resources
 from pathlib import Path
 
+from jtongue import InputError
 from jtongue._io import write_text_atomic
 from jtongue.geometry import Palate
 from jtongue.model import ShapeParams
@@ -51,7 +52,7 @@ def fit_vowel_images(image_dir: str | os.PathLike | None = None) -> dict[str, Fi
     for name in VOWELS:
         image = folder / f"{name}.png"
         if not image.exists():
-            raise ValueError(f"figure-4 image {image} is missing; run `jtongue synth`")
+            raise InputError(f"figure-4 image {image} is missing; run `jtongue synth`")
         contours[name] = digitize(image)
     best: dict[str, FitResult] | None = None
     for t in PRESET_THICKNESS_MM:
@@ -102,12 +103,12 @@ def build_presets(out_dir: str | os.PathLike | None = None, *,
     """
     out = Path(out_dir) if out_dir is not None else preset_dir()
     if not out.is_dir():
-        raise ValueError(f"preset folder {out} does not exist")
+        raise InputError(f"preset folder {out} does not exist")
     results = fit_vowel_images(image_dir)
     failed = [k for k, r in results.items() if not r.converged]
     if failed:
         msgs = "; ".join(f"{k}: {results[k].message}" for k in failed)
-        raise ValueError(f"vowel fits did not converge ({msgs}); presets not written")
+        raise InputError(f"vowel fits did not converge ({msgs}); presets not written")
     doc = presets_document(results)
     path = out / PRESET_FILE
     write_text_atomic(path, json.dumps(doc, indent=2) + "\n")

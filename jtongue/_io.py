@@ -9,6 +9,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from ._errors import InputError
+
 
 def read_json_source(source: str | os.PathLike | Mapping[str, Any], kind: str
                      ) -> tuple[Any, str]:
@@ -26,11 +28,11 @@ def read_json_source(source: str | os.PathLike | Mapping[str, Any], kind: str
         try:
             text = Path(source).read_text()
         except OSError as exc:
-            raise ValueError(f"cannot read {kind} file {where}: {exc}") from exc
+            raise InputError(f"cannot read {kind} file {where}: {exc}") from exc
     try:
         return json.loads(text), where
     except json.JSONDecodeError as exc:
-        raise ValueError(f"{where}: not valid JSON ({exc})") from exc
+        raise InputError(f"{where}: not valid JSON ({exc})") from exc
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:
@@ -47,11 +49,11 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
-        raise ValueError(f"cannot write {path}: folder {folder} does not exist")
+        raise InputError(f"cannot write {path}: folder {folder} does not exist")
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     except OSError as exc:
-        raise ValueError(f"cannot write {path}: {exc.strerror or exc}") from exc
+        raise InputError(f"cannot write {path}: {exc.strerror or exc}") from exc
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)

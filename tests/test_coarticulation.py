@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from jtongue import ShapeParams, presets
+from jtongue import ShapeParams, field, presets
 from jtongue.coarticulation import (
     AU_INDEX,
     AUS,
@@ -17,7 +17,6 @@ from jtongue.coarticulation import (
     CoarticulationConfig,
     TongueTargets,
     Tracks,
-    _measures as measures,
     coarticulate,
     cohen_massaro_plan,
     contact_point,
@@ -26,10 +25,10 @@ from jtongue.coarticulation import (
     from_pose_form,
     lip_clusters,
     lookahead_plan,
+    measures,
     to_pose_form,
     vowel_coordinates,
 )
-from jtongue.model import _field as field
 from jtongue.speech import INVENTORY, Timeline, from_text
 
 A = AU_INDEX

@@ -27,7 +27,6 @@ through a temporary name and a rename, so a failure leaves no half-written outpu
 from __future__ import annotations
 
 import contextlib
-import math
 import os
 import shutil
 import tempfile
@@ -42,7 +41,9 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
+from .._errors import InputError, check_positive
 from .._io import write_bytes_atomic
+from .._padding import bucket
 from ..coarticulation import AUS, Tracks, coarticulate, frame_times
 from ..geometry import Palate, correct_skeleton, project_into
 from ..model import FIELDS, ShapeParams, skeleton
@@ -97,10 +98,9 @@ def _aus_at(tracks: Tracks, times: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- step 2: pass 1
-def _bucket(n: int) -> int:
-    """Padded batch size (powers of two from 64): one compile serves every short utterance,
-    and the padding costs little (90 frames padded to 128 take about 30 ms)."""
-    return max(64, 1 << math.ceil(math.log2(max(n, 1))))
+#: Padded frame batches are powers of two from 64: one compile serves every short utterance,
+#: and the padding costs little (90 frames padded to 128 take about 30 ms).
+FRAME_BUCKET = 64
 
 
 @dataclass(frozen=True)
@@ -118,7 +118,7 @@ def pass1(params: np.ndarray, palate: Palate, *, margin: float | None = None) ->
     """Penetration pass 1 on (N, 23) parameter rows, batched and padded to a bucket size."""
     p = np.atleast_2d(np.asarray(params, dtype=float))
     n = p.shape[0]
-    padded = np.concatenate([p, np.repeat(p[-1:], _bucket(n) - n, axis=0)])
+    padded = np.concatenate([p, np.repeat(p[-1:], bucket(n, FRAME_BUCKET) - n, axis=0)])
     res = correct_skeleton(ShapeParams.from_vector(jnp.asarray(padded)), palate, margin=margin)
     out = np.asarray(res.params.as_vector())[:n]
     # A point left exactly on the virtual boundary by an earlier pass may test as outside by
@@ -254,7 +254,7 @@ class Animation:
     def frame(self, k: int) -> AnimationFrame:
         """Frame ``k``: volume keeping (if on), tessellation and pass 2."""
         if not 0 <= k < self.n_frames:
-            raise ValueError(f"frame index {k} out of range 0..{self.n_frames - 1}")
+            raise InputError(f"frame index {k} out of range 0..{self.n_frames - 1}")
         p = self.frame_params(k)
         volume_error = None
         if self.rest_volume_mm3 is not None:
@@ -320,16 +320,6 @@ class Animation:
                        fps=float(self.fps), info=info)
 
 
-def _check_positive(name: str, value: Any) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"{name} must be > 0, got {value!r}")
-    return v
-
-
 def animate(source: Tracks | Timeline, *, fps: float | None = None, model: str = "lookahead",
             loudness: float = 1.0, palate: Palate | None = None,
             spacing_mm: float = DEFAULT_SPACING_MM, margin: float | None = None,
@@ -367,18 +357,18 @@ def animate(source: Tracks | Timeline, *, fps: float | None = None, model: str =
     """
     palate = Palate.default() if palate is None else palate
     if not isinstance(palate, Palate):
-        raise ValueError(f"palate must be a jtongue.Palate, got {type(palate).__name__}")
-    spacing = _check_positive("spacing_mm", spacing_mm)
+        raise InputError(f"palate must be a jtongue.Palate, got {type(palate).__name__}")
+    spacing = check_positive("spacing_mm", spacing_mm)
     if margin is not None:
-        margin = _check_positive("margin", margin)
+        margin = check_positive("margin", margin)
     if isinstance(source, Timeline):
-        rate = 30.0 if fps is None else _check_positive("fps", fps)
+        rate = 30.0 if fps is None else check_positive("fps", fps)
         tracks = coarticulate(source, model=model, fps=rate, loudness=loudness)
     elif isinstance(source, Tracks):
         tracks = source
     else:
-        raise ValueError(f"animate needs Tracks or a Timeline, got {type(source).__name__}")
-    rate = tracks.fps if fps is None else _check_positive("fps", fps)
+        raise InputError(f"animate needs Tracks or a Timeline, got {type(source).__name__}")
+    rate = tracks.fps if fps is None else check_positive("fps", fps)
     times = frame_times(tracks.duration, rate)
     same = tracks.times.shape == times.shape and np.allclose(tracks.times, times, atol=1e-12)
     coart = tracks.params.copy() if same else interpolate_params(tracks, times)
@@ -390,7 +380,7 @@ def animate(source: Tracks | Timeline, *, fps: float | None = None, model: str =
             p0 = ShapeParams.from_vector(jnp.asarray(corrected.params[0]))
             rest = tessellate(p0, spacing_mm=spacing).volume
         else:
-            rest = _check_positive("rest_volume_mm3", rest_volume_mm3)
+            rest = check_positive("rest_volume_mm3", rest_volume_mm3)
     ends = np.array([s.end for s in tracks.timeline])
     segments = np.minimum(np.searchsorted(ends, times, side="right"), len(ends) - 1)
     info = {"resampled": not same,
@@ -444,15 +434,15 @@ def check_output(path: str | os.PathLike | None, suffixes: tuple[str, ...], what
     p = Path(path)
     if suffixes and p.suffix.lower() not in suffixes:
         shown = p.suffix or "no suffix"
-        raise ValueError(f"cannot write {what} {p}: unknown format {shown!r}; use "
+        raise InputError(f"cannot write {what} {p}: unknown format {shown!r}; use "
                          f"{' or '.join(suffixes)}")
     folder = p.parent if str(p.parent) else Path(".")
     if not folder.is_dir():
-        raise ValueError(f"cannot write {what} {p}: folder {folder} does not exist")
+        raise InputError(f"cannot write {what} {p}: folder {folder} does not exist")
     if not os.access(folder, os.W_OK | os.X_OK):
-        raise ValueError(f"cannot write {what} {p}: folder {folder} is not writable")
+        raise InputError(f"cannot write {what} {p}: folder {folder} is not writable")
     if p.is_dir():
-        raise ValueError(f"cannot write {what} {p}: it is a folder")
+        raise InputError(f"cannot write {what} {p}: it is a folder")
 
 
 def _mesh_target(meshes: str | os.PathLike | None, mesh_format: str) -> tuple[Path | None, str]:
@@ -461,22 +451,22 @@ def _mesh_target(meshes: str | os.PathLike | None, mesh_format: str) -> tuple[Pa
         return None, mesh_format
     fmt = str(mesh_format).lower().lstrip(".")
     if fmt not in MESH_FORMATS:
-        raise ValueError(f"unknown mesh format {mesh_format!r}; use one of "
+        raise InputError(f"unknown mesh format {mesh_format!r}; use one of "
                          f"{', '.join(MESH_FORMATS)}")
     p = Path(meshes)
     if p.suffix.lower() == ".glb":
         check_output(p, (".glb",), "meshes")
         return p, "glb"
     if p.suffix.lower().lstrip(".") in FRAME_MESH_FORMATS:
-        raise ValueError(f"cannot write meshes to {p}: one {p.suffix} file cannot hold every "
+        raise InputError(f"cannot write meshes to {p}: one {p.suffix} file cannot hold every "
                          "frame; give a folder (one file per frame) or a .glb file")
     if p.exists() and not p.is_dir():
-        raise ValueError(f"cannot write meshes to {p}: it exists and is not a folder")
+        raise InputError(f"cannot write meshes to {p}: it exists and is not a folder")
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
-        raise ValueError(f"cannot write meshes to {p}: folder {parent} does not exist")
+        raise InputError(f"cannot write meshes to {p}: folder {parent} does not exist")
     if not os.access(p if p.is_dir() else parent, os.W_OK | os.X_OK):
-        raise ValueError(f"cannot write meshes to {p}: folder is not writable")
+        raise InputError(f"cannot write meshes to {p}: folder is not writable")
     if fmt == "glb":
         return p / "animation.glb", "glb"
     return p, fmt
@@ -541,7 +531,7 @@ def _frame_pass(anim: Animation, source: Iterator[AnimationFrame], sink: _MeshSi
             t0 = time.perf_counter()
             for frame in it:
                 if frame.index != done:
-                    raise ValueError(f"frames must come in order: expected frame {done}, "
+                    raise InputError(f"frames must come in order: expected frame {done}, "
                                      f"got {frame.index}")
                 done += 1
                 seconds["frames"] += time.perf_counter() - t0
@@ -565,7 +555,7 @@ def _frame_pass(anim: Animation, source: Iterator[AnimationFrame], sink: _MeshSi
         if bar is not None:
             bar.close()
     if done != anim.n_frames:
-        raise ValueError(f"got {done} frames, the animation has {anim.n_frames}")
+        raise InputError(f"got {done} frames, the animation has {anim.n_frames}")
     return seconds, counts
 
 
@@ -636,7 +626,7 @@ def export(anim: Animation, *, video: str | os.PathLike | None = None,
     mesh_path, fmt = _mesh_target(meshes, mesh_format)
     wanted = [video, mesh_path, tracks, rhubarb, visemes]
     if all(p is None for p in wanted):
-        raise ValueError("nothing to write: give a video, meshes, tracks, mouth cues or "
+        raise InputError("nothing to write: give a video, meshes, tracks, mouth cues or "
                          "visemes output")
     size = check_size(size)
     t_start = time.perf_counter()

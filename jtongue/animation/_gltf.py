@@ -18,6 +18,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .._errors import InputError
 from ..tessellate import Mesh
 
 #: Model (x, y, z) -> glTF (X, Y, Z), mm -> m.
@@ -87,10 +88,10 @@ def animated_glb(meshes: Sequence[Mesh], times: Sequence[float], *,
         Name of the root node and the animation.
     """
     if len(meshes) == 0 or len(meshes) != len(times):
-        raise ValueError(f"animated_glb needs one time per mesh, got {len(meshes)} meshes and "
+        raise InputError(f"animated_glb needs one time per mesh, got {len(meshes)} meshes and "
                          f"{len(times)} times")
     if np.any(np.diff(np.asarray(times, dtype=float)) <= 0):
-        raise ValueError("animated_glb: frame times must increase")
+        raise InputError("animated_glb: frame times must increase")
     flip = np.linalg.det(_AXES) < 0
     buf = _Buffer()
     gl_meshes, nodes, channels, samplers = [], [], [], []

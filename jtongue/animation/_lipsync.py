@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._errors import InputError
 from .._io import write_text_atomic
 
 # ---------------------------------------------------------------------- lip geometry
@@ -100,7 +101,7 @@ class LipShape:
 def _au(aus: Mapping[int, float], au: int) -> float:
     v = float(aus.get(au, 0.0))
     if not math.isfinite(v):
-        raise ValueError(f"AU {au} intensity must be finite, got {v}")
+        raise InputError(f"AU {au} intensity must be finite, got {v}")
     return min(max(v, 0.0), 1.0)
 
 
@@ -326,7 +327,7 @@ def _insert_tweens(cs: np.ndarray) -> np.ndarray:
 def _check_extended(extended_shapes: str) -> str:
     ext = "".join(sorted(set(str(extended_shapes).upper())))
     if any(s not in "GHX" for s in ext):
-        raise ValueError(f"extended_shapes must be a subset of 'GHX', got {extended_shapes!r}")
+        raise InputError(f"extended_shapes must be a subset of 'GHX', got {extended_shapes!r}")
     return ext
 
 
@@ -355,7 +356,7 @@ def mouth_cues(source, *, extended_shapes: str = "GHX") -> list[MouthCue]:
     if isinstance(source, Timeline):
         source = coarticulate(source, fps=100.0)
     if not isinstance(source, Tracks):
-        raise ValueError(f"mouth_cues needs Tracks or a Timeline, got {type(source).__name__}")
+        raise InputError(f"mouth_cues needs Tracks or a Timeline, got {type(source).__name__}")
     tracks = source
     timeline = tracks.timeline
     n = max(1, round(timeline.duration * 100))
@@ -385,7 +386,7 @@ def _closing_shape(extended_shapes: str) -> str:
 def rhubarb_tsv(cues: Sequence[MouthCue], *, extended_shapes: str = "GHX") -> str:
     """Rhubarb's TSV: ``start<TAB>shape`` per cue, then the end time with the rest shape."""
     if not cues:
-        raise ValueError("no mouth cues to write")
+        raise InputError("no mouth cues to write")
     lines = [f"{c.start:.2f}\t{c.shape}" for c in cues]
     lines.append(f"{cues[-1].end:.2f}\t{_closing_shape(extended_shapes)}")
     return "\n".join(lines) + "\n"
@@ -395,7 +396,7 @@ def rhubarb_json(cues: Sequence[MouthCue], *, sound_file: str = "") -> str:
     """Rhubarb's JSON: ``metadata`` (sound file, duration) and ``mouthCues`` (start, end,
     value), with times written to two decimals as Rhubarb writes them."""
     if not cues:
-        raise ValueError("no mouth cues to write")
+        raise InputError("no mouth cues to write")
     body = ",\n".join(f'    {{ "start": {c.start:.2f}, "end": {c.end:.2f}, "value": "{c.shape}" }}'
                       for c in cues)
     return ("{\n  \"metadata\": {\n"
@@ -414,7 +415,7 @@ def write_mouth_cues(path: str | os.PathLike, cues: Sequence[MouthCue], *,
     elif suffix == ".json":
         write_text_atomic(path, rhubarb_json(cues, sound_file=sound_file))
     else:
-        raise ValueError(f"cannot write mouth cues to {path}: use a .tsv or .json file")
+        raise InputError(f"cannot write mouth cues to {path}: use a .tsv or .json file")
     return path
 
 
@@ -428,14 +429,14 @@ def read_mouth_cues(path: str | os.PathLike) -> list[MouthCue]:
     try:
         text = path.read_text()
     except OSError as exc:
-        raise ValueError(f"cannot read mouth cues {path}: {exc.strerror or exc}") from exc
+        raise InputError(f"cannot read mouth cues {path}: {exc.strerror or exc}") from exc
     if path.suffix.lower() == ".json":
         try:
             doc = json.loads(text)
             rows = [(float(c["start"]), float(c["end"]), str(c["value"]))
                     for c in doc["mouthCues"]]
         except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
-            raise ValueError(f"{path}: not Rhubarb JSON mouth cues ({exc})") from exc
+            raise InputError(f"{path}: not Rhubarb JSON mouth cues ({exc})") from exc
     else:
         points = []
         for i, line in enumerate(text.splitlines(), 1):
@@ -445,18 +446,18 @@ def read_mouth_cues(path: str | os.PathLike) -> list[MouthCue]:
             try:
                 points.append((float(parts[0]), parts[1].strip()))
             except (IndexError, ValueError):
-                raise ValueError(f"{path} line {i}: expected 'time<TAB>shape', got "
+                raise InputError(f"{path} line {i}: expected 'time<TAB>shape', got "
                                  f"{line!r}") from None
         if len(points) < 2:
-            raise ValueError(f"{path}: needs at least a cue and the closing line")
+            raise InputError(f"{path}: needs at least a cue and the closing line")
         rows = [(t0, t1, s) for (t0, s), (t1, _) in zip(points[:-1], points[1:], strict=True)]
     for i, (t0, t1, s) in enumerate(rows):
         if s not in SHAPES:
-            raise ValueError(f"{path}: cue {i} has unknown shape {s!r}; shapes are {SHAPES}")
+            raise InputError(f"{path}: cue {i} has unknown shape {s!r}; shapes are {SHAPES}")
         if not (math.isfinite(t0) and math.isfinite(t1) and t1 >= t0 >= 0):
-            raise ValueError(f"{path}: cue {i} has bad times {t0}-{t1}")
+            raise InputError(f"{path}: cue {i} has bad times {t0}-{t1}")
         if i and t0 < rows[i - 1][1] - 1e-9:
-            raise ValueError(f"{path}: cue {i} starts before the previous one ends")
+            raise InputError(f"{path}: cue {i} starts before the previous one ends")
     return [MouthCue(t0, t1, s) for t0, t1, s in rows]
 
 
@@ -525,7 +526,7 @@ class VisemeTrack:
         elif suffix == ".csv":
             self.to_csv(path)
         else:
-            raise ValueError(f"cannot write visemes to {path}: use a .json or .csv file")
+            raise InputError(f"cannot write visemes to {path}: use a .json or .csv file")
         return path
 
 
@@ -578,7 +579,7 @@ def viseme_weights(source, times=None, *, crossfade_s: float = 0.06,
     from ..speech import Timeline
 
     if not (math.isfinite(crossfade_s) and crossfade_s >= 0):
-        raise ValueError(f"crossfade_s must be >= 0 s, got {crossfade_s}")
+        raise InputError(f"crossfade_s must be >= 0 s, got {crossfade_s}")
     fps = None
     if isinstance(source, Tracks):
         cfg = source.info.get("config", {})
@@ -592,9 +593,9 @@ def viseme_weights(source, times=None, *, crossfade_s: float = 0.06,
         lead = default.visual_lead_s if lead_s is None else lead_s
         split, timeline = default.diphthong_split, source
         if times is None:
-            raise ValueError("viseme_weights of a Timeline needs times=")
+            raise InputError("viseme_weights of a Timeline needs times=")
     else:
-        raise ValueError(f"viseme_weights needs Tracks or a Timeline, got {type(source).__name__}")
+        raise InputError(f"viseme_weights needs Tracks or a Timeline, got {type(source).__name__}")
     t = np.atleast_1d(np.asarray(times, dtype=float))
     items = _viseme_items(timeline, split)
     starts = np.array([a for a, _, _ in items]) - lead

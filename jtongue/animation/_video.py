@@ -33,6 +33,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import PathPatch, Polygon, Rectangle
 from matplotlib.path import Path as MplPath
 
+from .._errors import InputError
 from ..geometry import Palate
 from ..model import skeleton
 from ..render import PALATE_COLOR, TEETH_COLOR, TONGUE_EDGE, TONGUE_FACE
@@ -88,9 +89,9 @@ def check_size(size: Any) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in size)
     except (TypeError, ValueError):
-        raise ValueError(f"video size must be (width, height) in pixels, got {size!r}") from None
+        raise InputError(f"video size must be (width, height) in pixels, got {size!r}") from None
     if w < 64 or h < 64 or w % 2 or h % 2:
-        raise ValueError(f"video size must be even numbers of pixels >= 64, got {w}x{h}")
+        raise InputError(f"video size must be even numbers of pixels >= 64, got {w}x{h}")
     return w, h
 
 
@@ -554,7 +555,7 @@ class FrameRenderer:
 
         path = Path(path)
         if path.suffix.lower() != ".png":
-            raise ValueError(f"cannot write {path}: still frames are written as .png")
+            raise InputError(f"cannot write {path}: still frames are written as .png")
         import imageio.v3 as iio
 
         image = self.render(frame)
@@ -591,11 +592,11 @@ class VideoWriter:
         self.path = Path(path)
         suffix = self.path.suffix.lower()
         if suffix not in VIDEO_SUFFIXES:
-            raise ValueError(f"cannot write video {self.path}: unknown format {suffix!r}; use "
+            raise InputError(f"cannot write video {self.path}: unknown format {suffix!r}; use "
                              f"{' or '.join(VIDEO_SUFFIXES)}")
         folder = self.path.parent if str(self.path.parent) else Path(".")
         if not folder.is_dir():
-            raise ValueError(f"cannot write video {self.path}: folder {folder} does not exist")
+            raise InputError(f"cannot write video {self.path}: folder {folder} does not exist")
         self.size = check_size(size)
         self.fps = float(fps)
         self.n_frames = 0
@@ -626,7 +627,7 @@ class VideoWriter:
         """Add one (height, width, 3) uint8 frame."""
         w, h = self.size
         if image.shape != (h, w, 3) or image.dtype != np.uint8:
-            raise ValueError(f"video frame must be a ({h}, {w}, 3) uint8 array, got "
+            raise InputError(f"video frame must be a ({h}, {w}, 3) uint8 array, got "
                              f"{image.shape} {image.dtype}")
         self._gen.send(np.ascontiguousarray(image))
         self.n_frames += 1
@@ -635,7 +636,7 @@ class VideoWriter:
         """Finish the file and move it to :attr:`path`."""
         if self.n_frames == 0:
             self.abort()
-            raise ValueError(f"cannot write video {self.path}: no frames")
+            raise InputError(f"cannot write video {self.path}: no frames")
         try:
             self._gen.close()
             os.chmod(self._tmp, _umask_mode())  # mkstemp made it private
@@ -690,7 +691,7 @@ def probe_video(path: str | os.PathLike) -> dict[str, Any]:
 
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"video {path} does not exist")
+        raise InputError(f"video {path} does not exist")
     with _quiet_fork():
         frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(path))
         proc = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i",

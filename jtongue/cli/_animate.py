@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .._errors import InputError
 from ._speech import _positive, add_utterance_options
 
 
@@ -25,7 +26,7 @@ def _timeline(args: argparse.Namespace):
         return utterance.timeline, utterance, list(utterance.notes)
     path = args.phonemes or args.textgrid
     if not Path(path).is_file():
-        raise ValueError(f"phoneme file {path} does not exist")
+        raise InputError(f"phoneme file {path} does not exist")
     if args.textgrid:
         timeline = read_textgrid(path, tier=args.tier, alphabet=args.alphabet or "auto")
     else:
@@ -42,7 +43,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
 
     video = None if args.no_video else args.out
     if video is None and not args.no_video:
-        raise ValueError("--out is required (or --no-video with --meshes, --tracks, "
+        raise InputError("--out is required (or --no-video with --meshes, --tracks, "
                          "--rhubarb or --visemes)")
     # Every output is checked before any work, so bad paths fail fast and write nothing.
     check_output(video, VIDEO_SUFFIXES, "video")
@@ -53,7 +54,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
     _mesh_target(args.meshes, args.mesh_format)
     size = check_size(args.size)
     if not any([video, args.meshes, args.tracks, args.rhubarb, args.visemes, args.wav]):
-        raise ValueError("nothing to write: --no-video needs --meshes, --tracks, --rhubarb, "
+        raise InputError("nothing to write: --no-video needs --meshes, --tracks, --rhubarb, "
                          "--visemes or --wav")
 
     from ..animation import animate, export
@@ -71,7 +72,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
             str(args.phonemes or args.textgrid)
     audio = utterance.audio if utterance is not None else None
     if args.wav and audio is None:
-        raise ValueError("--wav needs --text with espeak-ng installed (apt-get install "
+        raise InputError("--wav needs --text with espeak-ng installed (apt-get install "
                          "espeak-ng); the dictionary fallback has no audio")
     wav = utterance.wav_bytes() if audio is not None and not args.no_audio else None
     anim = animate(tracks, fps=args.fps, spacing_mm=args.spacing, keep_volume=args.keep_volume)

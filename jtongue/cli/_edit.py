@@ -6,6 +6,8 @@ import argparse
 import os
 import sys
 
+from .._errors import InputError
+
 #: Interactive matplotlib backends tried, in order, when none was chosen yet.
 WINDOW_BACKENDS = ("QtAgg", "GTK4Agg", "GTK3Agg", "TkAgg", "WXAgg", "MacOSX")
 
@@ -37,7 +39,7 @@ def register(subparsers) -> None:
 def handler(args: argparse.Namespace) -> int:
     """Run ``jtongue edit``; returns the exit code (bad input raises ``ValueError``)."""
     if args.png is not None and not str(args.png).lower().endswith(".png"):
-        raise ValueError(f"--png {args.png}: the picture is written as .png")
+        raise InputError(f"--png {args.png}: the picture is written as .png")
     if args.png is None:
         _choose_window_backend()  # before anything imports jtongue.render (which picks Agg)
     from ..edit import ShapeEditor, ShapeTool
@@ -70,12 +72,12 @@ def _choose_window_backend() -> str:
     """Switch matplotlib to a backend that opens windows, or raise ``ValueError`` saying why."""
     problem = _display_problem()
     if problem:
-        raise ValueError(f"{problem}; {_HINT}")
+        raise InputError(f"{problem}; {_HINT}")
     from ..edit import is_interactive_backend
 
     requested = os.environ.get("MPLBACKEND")
     if requested and not is_interactive_backend(requested):
-        raise ValueError(f"MPLBACKEND={requested} cannot open a window; unset it or {_HINT}")
+        raise InputError(f"MPLBACKEND={requested} cannot open a window; unset it or {_HINT}")
     import matplotlib.pyplot as plt
 
     if not is_interactive_backend():
@@ -87,10 +89,10 @@ def _choose_window_backend() -> str:
             except ImportError as exc:
                 reasons.append(f"{name}: {exc}")
         else:
-            raise ValueError("no matplotlib backend could open a window (" + "; ".join(reasons)
+            raise InputError("no matplotlib backend could open a window (" + "; ".join(reasons)
                              + f"); {_HINT}")
     try:  # a display variable that points nowhere fails here, not deep inside the tool
         plt.close(plt.figure())
     except Exception as exc:  # noqa: BLE001 - toolkit errors (TclError, ...) have no common base
-        raise ValueError(f"cannot open a window ({type(exc).__name__}: {exc}); {_HINT}") from exc
+        raise InputError(f"cannot open a window ({type(exc).__name__}: {exc}); {_HINT}") from exc
     return plt.get_backend()

@@ -1,12 +1,13 @@
 """The ``jtongue`` command line.
 
 Each subcommand lives in a module that exposes ``register(subparsers)``; the module adds its
-parser and sets ``func`` to a handler ``handler(args) -> int``.  Handlers raise ``ValueError``
-(or :class:`jtongue.InputError`) for bad input: the message is printed as one line and
-the command exits with code 2.  Output files are written atomically by the library.
+parser and sets ``func`` to a handler ``handler(args) -> int``.  Handlers raise
+:class:`jtongue.InputError` for bad input (a file that cannot be read, a value out of range):
+the message is printed as one line and the command exits with code 2.  Any other exception is
+a bug and keeps its traceback.  Output files are written atomically by the library.
 
 The CLI is the application layer on top of all three packages, so it may import ``fitting`` and
-``data_synthetic``; the library package ``jtongue`` itself never does.
+``data_synthetic``; the rest of the library package ``jtongue`` never does.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+
+from .._errors import InputError
 
 #: Modules that register subcommands, in the order they appear in ``--help``.
 SUBCOMMAND_MODULES = (
@@ -55,7 +58,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     configure()  # the command is the application: float64 and the compile cache, process-wide
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+    except InputError as exc:
         print(f"jtongue {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

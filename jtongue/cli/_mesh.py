@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .._errors import InputError
+
 
 def _load_params(path: str | None):
     from ..model import ShapeParams
@@ -12,7 +14,7 @@ def _load_params(path: str | None):
     if path is None:
         return ShapeParams.default()
     if not Path(path).is_file():
-        raise ValueError(f"params file {path} does not exist")
+        raise InputError(f"params file {path} does not exist")
     return ShapeParams.from_json(Path(path))
 
 
@@ -24,12 +26,12 @@ def _check_outputs(*paths: str | None) -> None:
             continue
         folder = Path(p).parent
         if not folder.is_dir():
-            raise ValueError(f"cannot write {p}: folder {folder} does not exist")
+            raise InputError(f"cannot write {p}: folder {folder} does not exist")
     mesh_path = paths[0]
     if mesh_path is not None:
         suffix = Path(mesh_path).suffix.lower().lstrip(".")
         if suffix not in MESH_FORMATS:
-            raise ValueError(
+            raise InputError(
                 f"cannot write {mesh_path}: unknown mesh format {Path(mesh_path).suffix!r}; "
                 f"use one of {', '.join('.' + f for f in MESH_FORMATS)}"
             )

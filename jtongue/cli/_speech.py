@@ -6,6 +6,8 @@ import argparse
 import math
 from pathlib import Path
 
+from .._errors import InputError
+
 TRACK_SUFFIXES = (".json", ".csv")
 
 
@@ -27,10 +29,10 @@ def _check_output(path: str | None, suffixes: tuple[str, ...], what: str) -> Non
         return
     p = Path(path)
     if p.suffix.lower() not in suffixes:
-        raise ValueError(f"cannot write {what} {path}: use a {' or '.join(suffixes)} file")
+        raise InputError(f"cannot write {what} {path}: use a {' or '.join(suffixes)} file")
     folder = p.parent if str(p.parent) else Path(".")
     if not folder.is_dir():
-        raise ValueError(f"cannot write {what} {path}: folder {folder} does not exist")
+        raise InputError(f"cannot write {what} {path}: folder {folder} does not exist")
 
 
 def cmd_speech(args: argparse.Namespace) -> int:
@@ -50,7 +52,7 @@ def cmd_speech(args: argparse.Namespace) -> int:
     else:
         path = args.phonemes or args.textgrid
         if not Path(path).is_file():
-            raise ValueError(f"phoneme file {path} does not exist")
+            raise InputError(f"phoneme file {path} does not exist")
         if args.textgrid:
             timeline = read_textgrid(path, tier=args.tier, alphabet=args.alphabet or "auto")
         else:
@@ -59,7 +61,7 @@ def cmd_speech(args: argparse.Namespace) -> int:
             timeline = timeline.scaled(1.0 / args.rate)
         source = str(path)
     if args.wav and (utterance is None or utterance.audio is None):
-        raise ValueError("--wav needs --text with espeak-ng installed (apt-get install "
+        raise InputError("--wav needs --text with espeak-ng installed (apt-get install "
                          "espeak-ng); the dictionary fallback has no audio")
 
     from ..coarticulation import coarticulate

@@ -19,6 +19,8 @@ from dataclasses import asdict, dataclass, field, fields
 from types import MappingProxyType
 from typing import Any
 
+from .._errors import InputError
+
 
 def _frozen(d: dict) -> Mapping:
     return MappingProxyType(dict(d))
@@ -238,13 +240,13 @@ class CoarticulationConfig:
                      "fast_vowel_reduction", "compression_strength"):
             _check(name, getattr(self, name), lo=0.0, hi=1.0)
         if not 0 < self.hold_fraction < 1:
-            raise ValueError(f"CoarticulationConfig.hold_fraction must be in (0, 1), got "
+            raise InputError(f"CoarticulationConfig.hold_fraction must be in (0, 1), got "
                              f"{self.hold_fraction}")
         for name in ("au_contraction_s", "au_relaxation_s"):
             table = getattr(self, name)
             missing = sorted(set(AUS) - set(table))
             if missing:
-                raise ValueError(f"CoarticulationConfig.{name} lacks AU(s) {missing}")
+                raise InputError(f"CoarticulationConfig.{name} lacks AU(s) {missing}")
             for au, v in table.items():
                 _check(f"{name}[{au}]", v, lo=0.0, strict=True)
         from ._tongue import TONGUE_GROUPS
@@ -253,16 +255,16 @@ class CoarticulationConfig:
             table = getattr(self, name)
             missing = sorted(set(TONGUE_GROUPS) - set(table))
             if missing:
-                raise ValueError(f"CoarticulationConfig.{name} lacks group(s) {missing}")
+                raise InputError(f"CoarticulationConfig.{name} lacks group(s) {missing}")
             for g, v in table.items():
                 _check(f"{name}[{g}]", v, lo=0.0, strict=True)
         if len(self.tongue_point_s) != 4:
-            raise ValueError("CoarticulationConfig.tongue_point_s must hold 4 times (vl0..vl3), "
+            raise InputError("CoarticulationConfig.tongue_point_s must hold 4 times (vl0..vl3), "
                              f"got {self.tongue_point_s!r}")
         for i, v in enumerate(self.tongue_point_s):
             _check(f"tongue_point_s[{i}]", v, lo=0.0, strict=True)
         if self.slow_rate >= self.fast_rate:
-            raise ValueError("CoarticulationConfig.slow_rate must be below fast_rate")
+            raise InputError("CoarticulationConfig.slow_rate must be below fast_rate")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able dict of every parameter."""
@@ -287,4 +289,4 @@ def _check(name: str, value: float, *, lo: float | None = None, hi: float | None
         ok = value <= hi
     if not ok:
         bound = f"{'>' if strict else '>='} {lo}" + (f" and <= {hi}" if hi is not None else "")
-        raise ValueError(f"CoarticulationConfig.{name} must be {bound}, got {value!r}")
+        raise InputError(f"CoarticulationConfig.{name} must be {bound}, got {value!r}")

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._errors import InputError
 from ..speech import INVENTORY, PAUSE
 
 #: The Action Units modelled, in the column order of every AU array.
@@ -98,7 +99,7 @@ def lip_class(phoneme: str) -> str:
     """Deformability class of a phoneme's lip shape (``fixed``, ``moderate``, ``high``,
     ``transparent``)."""
     if phoneme not in INVENTORY:
-        raise ValueError(f"unknown phoneme {phoneme!r}")
+        raise InputError(f"unknown phoneme {phoneme!r}")
     return "moderate" if INVENTORY[phoneme].is_vowel else _CLASS[phoneme]
 
 
@@ -107,7 +108,7 @@ def lip_target(phoneme: str, part: str = "") -> np.ndarray:
     if phoneme in DIPHTHONG_LIPS:
         phoneme = DIPHTHONG_LIPS[phoneme][1 if part == "glide" else 0]
     if phoneme not in _T:
-        raise ValueError(f"unknown phoneme {phoneme!r}")
+        raise InputError(f"unknown phoneme {phoneme!r}")
     out = np.zeros(len(AUS))
     for au, v in _T[phoneme].items():
         out[AU_INDEX[au]] = v

@@ -50,6 +50,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._errors import InputError
 from ..model import FIELDS
 from ..speech import Timeline
 from ._config import CoarticulationConfig
@@ -142,12 +143,12 @@ def relative_rate_of(timeline: Timeline, config: CoarticulationConfig) -> float:
 def _prepare(timeline: Timeline, *, targets: TongueTargets, config: CoarticulationConfig,
              relative_rate: float | None, loudness: float, frame_times, lookahead: bool):
     if not isinstance(timeline, Timeline):
-        raise ValueError(f"expected a jtongue.speech.Timeline, got {type(timeline).__name__}")
+        raise InputError(f"expected a jtongue.speech.Timeline, got {type(timeline).__name__}")
     if not (isinstance(loudness, int | float) and math.isfinite(loudness) and loudness > 0):
-        raise ValueError(f"loudness must be a positive number, got {loudness!r}")
+        raise InputError(f"loudness must be a positive number, got {loudness!r}")
     rel = relative_rate_of(timeline, config) if relative_rate is None else float(relative_rate)
     if not math.isfinite(rel) or rel <= 0:
-        raise ValueError(f"relative_rate must be > 0, got {relative_rate!r}")
+        raise InputError(f"relative_rate must be > 0, got {relative_rate!r}")
     gestures = make_gestures(timeline, config, frame_times, relative_rate=rel)
     raw_targets(gestures, targets)
     if lookahead:
@@ -371,5 +372,5 @@ def plan(timeline: Timeline, *, model: str = "lookahead", **kwargs) -> Plan:
         return lookahead_plan(timeline, **kwargs)
     if model in ("cohen-massaro", "cohen_massaro", "cm"):
         return cohen_massaro_plan(timeline, **kwargs)
-    raise ValueError(f"unknown coarticulation model {model!r}; use one of {MODELS}")
+    raise InputError(f"unknown coarticulation model {model!r}; use one of {MODELS}")
 

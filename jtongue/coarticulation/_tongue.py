@@ -37,6 +37,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial import ConvexHull, Delaunay, QhullError
 
+from .._errors import InputError
 from ..geometry import Palate
 from ..model import FIELDS, ShapeParams, field_from_skeleton, skeleton
 from ..speech import INVENTORY
@@ -72,7 +73,7 @@ def vowel_coordinates(phoneme: str, part: str = "") -> tuple[float, float]:
     """(height, backness) of a vowel, of a diphthong's nucleus, or of its glide."""
     p = INVENTORY[phoneme]
     if not p.is_vowel:
-        raise ValueError(f"{phoneme} is not a vowel")
+        raise InputError(f"{phoneme} is not a vowel")
     if part == "glide" and p.glide:
         p = INVENTORY[p.glide]
     return float(p.height), float(p.backness)
@@ -93,7 +94,7 @@ class VowelSpace:
                  coords: Mapping[str, tuple[float, float]] | None = None) -> None:
         names = list(anchors)
         if len(names) < 3:
-            raise ValueError(f"vowel space needs at least 3 anchor vowels, got {names}")
+            raise InputError(f"vowel space needs at least 3 anchor vowels, got {names}")
         self.names = tuple(names)
         self.points = np.array([(coords or {}).get(n) or vowel_coordinates(n) for n in names],
                                dtype=float)
@@ -106,7 +107,7 @@ class VowelSpace:
             self._tri = Delaunay(self.points)
             self._hull = ConvexHull(self.points)
         except QhullError as exc:
-            raise ValueError(f"vowel anchors {names} are collinear in the vowel space") from exc
+            raise InputError(f"vowel anchors {names} are collinear in the vowel space") from exc
 
     def vector(self, height: float, backness: float) -> np.ndarray:
         """Flat parameter vector (FIELDS order) of the vowel at (height, backness)."""
@@ -260,7 +261,7 @@ def contact_point(site: ContactSite, palate: Palate) -> tuple[np.ndarray, np.nda
         phi = math.radians(site.where)
         n = np.array([math.cos(phi), math.sin(phi)])
         return np.asarray(palate.center)[:2] + float(palate.radius) * n, n
-    raise ValueError(f"ContactSite.surface must be 'teeth' or 'dome', got {site.surface!r}")
+    raise InputError(f"ContactSite.surface must be 'teeth' or 'dome', got {site.surface!r}")
 
 
 def solve_contact(body: np.ndarray, site: ContactSite, depth_mm: float, palate: Palate, *,
@@ -394,7 +395,7 @@ class TongueTargets:
                context: np.ndarray | None = None) -> np.ndarray | None:
         """Target vector (FIELDS order) of a phoneme, or ``None`` if it has no tongue target."""
         if phoneme not in INVENTORY:
-            raise ValueError(f"unknown phoneme {phoneme!r}")
+            raise InputError(f"unknown phoneme {phoneme!r}")
         if not self.has_target(phoneme):
             return None
         if INVENTORY[phoneme].is_vowel:

@@ -20,6 +20,7 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
+from .._errors import InputError
 from .._io import read_json_source, write_text_atomic
 from ..model import FIELDS, ShapeParams
 from ..speech import Segment, Timeline
@@ -34,9 +35,9 @@ VERSION = 1
 def frame_times(duration: float, fps: float) -> np.ndarray:
     """Frame times ``k / fps`` for ``k < round(duration * fps)`` (at least one frame), s."""
     if not (isinstance(fps, int | float) and math.isfinite(fps) and fps > 0):
-        raise ValueError(f"fps must be a positive number, got {fps!r}")
+        raise InputError(f"fps must be a positive number, got {fps!r}")
     if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration must be > 0 s, got {duration!r}")
+        raise InputError(f"duration must be > 0 s, got {duration!r}")
     n = max(1, round(duration * fps))
     return np.arange(n, dtype=float) / float(fps)
 
@@ -195,16 +196,16 @@ class Tracks:
         elif suffix == ".csv":
             self.to_csv(path)
         else:
-            raise ValueError(f"cannot write tracks to {path}: use a .json or .csv file")
+            raise InputError(f"cannot write tracks to {path}: use a .json or .csv file")
 
     @classmethod
     def from_json(cls, source: str | os.PathLike | Mapping[str, Any]) -> Tracks:
         """Read what :meth:`to_json` wrote (a path, JSON text or a parsed mapping)."""
         doc, where = read_json_source(source, "tracks")
         if not isinstance(doc, Mapping) or doc.get("format") != FORMAT:
-            raise ValueError(f"{where}: not a {FORMAT} document")
+            raise InputError(f"{where}: not a {FORMAT} document")
         if list(doc["fields"]) != list(FIELDS) or [int(a) for a in doc["aus"]] != list(AUS):
-            raise ValueError(f"{where}: fields or AUs differ from this version of jtongue")
+            raise InputError(f"{where}: fields or AUs differ from this version of jtongue")
         frames = doc["frames"]
         au = np.asarray(frames["aus"], dtype=float).reshape(-1, len(AUS))
         segments = [Segment(r["phoneme"], float(r["start"]), float(r["end"]), int(r["stress"]))
@@ -274,7 +275,7 @@ def coarticulate(timeline: Timeline, *, model: str = "lookahead", fps: float = 3
     Tracks
     """
     if not isinstance(timeline, Timeline):
-        raise ValueError(f"expected a jtongue.speech.Timeline, got {type(timeline).__name__}")
+        raise InputError(f"expected a jtongue.speech.Timeline, got {type(timeline).__name__}")
     times = frame_times(timeline.duration, fps)
     p = plan(timeline, model=model, config=config, targets=targets, loudness=loudness,
              relative_rate=relative_rate, frame_times=times)

@@ -35,6 +35,7 @@ from typing import Any
 import jax
 import numpy as np
 
+from .._errors import InputError
 from ..geometry import Palate
 from ..model import DESCRIPTIONS, FIELDS, ShapeParams, skeleton
 
@@ -232,17 +233,17 @@ class ShapeEditor:
         clean: dict[str, float] = {}
         for name, value in values.items():
             if name not in SLIDER_SPECS:
-                raise ValueError(f"unknown shape parameter {name!r}; valid: {', '.join(FIELDS)}")
+                raise InputError(f"unknown shape parameter {name!r}; valid: {', '.join(FIELDS)}")
             try:
                 clean[name] = float(value)
             except (TypeError, ValueError) as exc:
-                raise ValueError(f"{name} must be a number, got {value!r}") from exc
+                raise InputError(f"{name} must be a number, got {value!r}") from exc
         return self.set_params(self._params.replace(**clean))
 
     def set_params(self, params: ShapeParams) -> ShapeParams:
         """Replace the whole shape (validated)."""
         if not isinstance(params, ShapeParams):
-            raise ValueError(f"expected ShapeParams, got {type(params).__name__}")
+            raise InputError(f"expected ShapeParams, got {type(params).__name__}")
         self._params = params.validate()
         self._section = None
         self._section_error = None
@@ -264,7 +265,7 @@ class ShapeEditor:
         try:
             params = presets.load(name)
         except ValueError as exc:
-            raise ValueError(f"{exc}, or neutral") from exc
+            raise InputError(f"{exc}, or neutral") from exc
         return self.set_params(params)
 
     @property
@@ -282,7 +283,7 @@ class ShapeEditor:
             inside the virtual palate (its message says why).
         """
         if self._avoid is None:
-            raise ValueError(self.penetration_note)
+            raise InputError(self.penetration_note)
         return self.set_params(self._avoid(self._params, self.palate))
 
     # ------------------------------------------------------------------ files
@@ -290,7 +291,7 @@ class ShapeEditor:
         """Write the parameters as JSON (:meth:`ShapeParams.to_json`, atomic)."""
         path = Path(path)
         if not path.name or path.is_dir():
-            raise ValueError(f"cannot save to {str(path) or '(empty)'}: give a file name, "
+            raise InputError(f"cannot save to {str(path) or '(empty)'}: give a file name, "
                              "such as shape.json")
         self._params.to_json(path)
         return path
@@ -637,7 +638,7 @@ class ShapeTool:
 
         path = Path(path)
         if path.suffix.lower() != ".png":
-            raise ValueError(f"cannot write {path}: the shape tool is saved as .png")
+            raise InputError(f"cannot write {path}: the shape tool is saved as .png")
         self._refresh_if_stale()
         buf = io.BytesIO()
         self.figure.savefig(buf, format="png", dpi=dpi)
@@ -651,7 +652,7 @@ class ShapeTool:
     def show(self) -> None:
         """Open the window and run the GUI loop until it is closed (interactive backends)."""
         if self.headless:
-            raise ValueError("this ShapeTool is headless; use savefig(), or construct it "
+            raise InputError("this ShapeTool is headless; use savefig(), or construct it "
                              "under an interactive matplotlib backend")
         import matplotlib.pyplot as plt
 

@@ -20,12 +20,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._errors import InputError
+
 
 def _as_floats(name: str, value: Any) -> np.ndarray:
     try:
         return np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"Palate.{name} must be numbers, got {value!r}") from exc
+        raise InputError(f"Palate.{name} must be numbers, got {value!r}") from exc
 
 
 def _check_raw(center, radius, teeth_origin, teeth_up, teeth_height, teeth_half_width,
@@ -35,18 +37,18 @@ def _check_raw(center, radius, teeth_origin, teeth_up, teeth_height, teeth_half_
                         ("teeth_up", teeth_up)):
         v = _as_floats(name, value)
         if v.shape != (3,) or not np.all(np.isfinite(v)):
-            raise ValueError(f"Palate.{name} must be 3 finite numbers, got {v.tolist()}")
+            raise InputError(f"Palate.{name} must be 3 finite numbers, got {v.tolist()}")
     if not np.linalg.norm(_as_floats("teeth_up", teeth_up)) > 0:
-        raise ValueError("Palate.teeth_up must be a non-zero direction")
+        raise InputError("Palate.teeth_up must be a non-zero direction")
     for name, value in (("radius", radius), ("teeth_height", teeth_height),
                         ("teeth_half_width", teeth_half_width)):
         v = _as_floats(name, value)
         if v.shape != () or not np.isfinite(v) or v <= 0:
-            raise ValueError(f"Palate.{name} must be a positive length in mm, got {v.tolist()}")
+            raise InputError(f"Palate.{name} must be a positive length in mm, got {v.tolist()}")
     for name, value in (("margin", margin), ("floor_drop", floor_drop)):
         v = _as_floats(name, value)
         if v.shape != () or not np.isfinite(v) or v < 0:
-            raise ValueError(f"Palate.{name} must be a finite length >= 0 mm, got {v.tolist()}")
+            raise InputError(f"Palate.{name} must be a finite length >= 0 mm, got {v.tolist()}")
 
 
 class Palate(eqx.Module):
@@ -107,9 +109,9 @@ class Palate(eqx.Module):
         c = np.asarray(self.center)
         r, m = float(self.radius), float(self.margin)
         if m >= r:
-            raise ValueError(f"Palate.margin ({m} mm) must be smaller than the radius ({r} mm)")
+            raise InputError(f"Palate.margin ({m} mm) must be smaller than the radius ({r} mm)")
         if abs(float(np.asarray(self.teeth_up)[2])) > 1e-9:
-            raise ValueError("Palate.teeth_up must lie in the sagittal plane (z component 0)")
+            raise InputError("Palate.teeth_up must lie in the sagittal plane (z component 0)")
         o = np.asarray(self.teeth_origin)
         top = o + float(self.teeth_height) * np.asarray(self.teeth_up)
         # The strip hangs inside the front of the dome; a strip outside the sphere would never
@@ -117,12 +119,12 @@ class Palate(eqx.Module):
         for label, point in (("incisal edge", o), ("gum end", top)):
             d = float(np.linalg.norm(point - c))
             if d > r * (1.0 + 1e-9):
-                raise ValueError(
+                raise InputError(
                     f"Palate teeth strip lies outside the sphere: its {label} {point.round(2)} "
                     f"is {d:.1f} mm from the centre, radius {r:.1f} mm"
                 )
         if max(float(o[1]), float(top[1])) <= float(c[1]):
-            raise ValueError(
+            raise InputError(
                 f"Palate teeth strip lies below the dome (y <= centre height {c[1]:.1f} mm); "
                 "it must hang from the front of the palate"
             )
@@ -149,13 +151,13 @@ class Palate(eqx.Module):
         which = "palate" if margin is not None and float(margin) == 0 else "virtual palate"
         d = float(np.linalg.norm(root - np.asarray(shape.center)))
         if float(shape.sphere_excess(root)) > 0:
-            raise ValueError(
+            raise InputError(
                 f"the tongue root vl3 {root.round(2)} lies outside the {which} sphere: it is "
                 f"{d:.1f} mm from the centre, above the dome's rim, and the radius is "
                 f"{float(shape.radius):.1f} mm; move the sphere or the tongue"
             )
         if float(shape.teeth_excess(root)) > 0:
-            raise ValueError(
+            raise InputError(
                 f"the tongue root vl3 {root.round(2)} lies in front of the {which}'s teeth "
                 "strip; move the teeth or the tongue"
             )
@@ -203,7 +205,7 @@ class Palate(eqx.Module):
         m = self.margin if margin is None else jnp.asarray(margin, dtype=jnp.float64)
         if not isinstance(m, jax.core.Tracer) and not isinstance(self.radius, jax.core.Tracer):
             if not (np.isfinite(float(m)) and 0 <= float(m) < float(self.radius)):
-                raise ValueError(
+                raise InputError(
                     f"virtual palate margin ({float(m)} mm) must be >= 0 and smaller than the "
                     f"radius ({float(self.radius)} mm)"
                 )

@@ -36,7 +36,6 @@ serves every palate and every parameter set.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import equinox as eqx
@@ -44,6 +43,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._errors import InputError
+from .._padding import bucket
 from ..model import FIELDS, LATERAL_PARENT, LATERAL_SIDE, ShapeParams, median_directions, skeleton
 from ..tessellate import Mesh
 from ._palate import Palate
@@ -467,7 +468,7 @@ def avoid_penetration(params: ShapeParams, palate: Palate, *, margin: float | No
         if jnp.ndim(params.l1) == 0:
             palate.check_tongue(params)
         if not float(teeth_step_mm) > 0:
-            raise ValueError(f"teeth_step_mm must be > 0 mm, got {teeth_step_mm}")
+            raise InputError(f"teeth_step_mm must be > 0 mm, got {teeth_step_mm}")
     return correct_skeleton(params, palate, margin=margin, teeth_step_mm=teeth_step_mm).params
 
 
@@ -580,10 +581,6 @@ def project_points(points: Any, palate: Palate) -> jnp.ndarray:
     return _project_points(jnp.asarray(points, dtype=float), palate)
 
 
-def _bucket(n: int) -> int:
-    return max(4096, 1 << math.ceil(math.log2(max(n, 1))))
-
-
 @jax.jit
 def _project_with_excess(points, palate: Palate):
     excess = jnp.maximum(palate.sphere_excess(points), palate.teeth_excess(points))
@@ -610,7 +607,7 @@ def project_into(mesh: Mesh, palate: Palate) -> Mesh:
     """
     v = mesh.vertices
     n = len(v)
-    buf = np.empty((_bucket(n), 3))
+    buf = np.empty((bucket(n, 4096), 3))
     buf[:n] = v
     buf[n:] = v[0] if n else 0.0
     out, excess = _project_with_excess(jnp.asarray(buf), palate)

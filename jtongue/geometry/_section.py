@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 from skimage import measure
 
+from .._errors import InputError
 from ..model import (
     ShapeParams,
     field_and_gradient_from_skeleton,
@@ -58,7 +59,7 @@ def sagittal_section(params: ShapeParams, *, spacing_mm: float = 0.5,
         the tip direction) and running over the dorsum first.  The last point is not repeated.
     """
     if not (np.isfinite(spacing_mm) and spacing_mm > 0):
-        raise ValueError(f"spacing_mm must be a positive number of mm, got {spacing_mm}")
+        raise InputError(f"spacing_mm must be a positive number of mm, got {spacing_mm}")
     params.validate()
     P = np.asarray(skeleton(params))
     rho, V0 = float(params.rho), float(params.V0)
@@ -77,7 +78,7 @@ def sagittal_section(params: ShapeParams, *, spacing_mm: float = 0.5,
     vals = vals.reshape(nx, ny)
     contours = measure.find_contours(vals, V0)
     if not contours:
-        raise ValueError(f"the surface does not cross the plane z = {z_mm:g} mm")
+        raise InputError(f"the surface does not cross the plane z = {z_mm:g} mm")
     # The outer outline is the longest closed contour (holes would be shorter and inside it).
     c = max(contours, key=len)
     pts = lo + c * spacing_mm

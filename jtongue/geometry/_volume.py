@@ -25,12 +25,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._errors import InputError, check_positive
 from ..model import ShapeParams, field_from_skeleton, skeleton
 from ..tessellate import Mesh, tessellate
 
@@ -152,15 +152,6 @@ class VolumeResult:
     message: str
 
 
-def _check_positive(name: str, value: Any) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a number, got {value!r}") from exc
-    if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-    return v
-
 
 def solve_volume(params: ShapeParams, rest_volume_mm3: float, *, spacing_mm: float = 1.0,
                  rtol: float = 0.005, max_iterations: int = 4,
@@ -191,12 +182,12 @@ def solve_volume(params: ShapeParams, rest_volume_mm3: float, *, spacing_mm: flo
         ``message``, with the best parameters found; never NaN.
     """
     params.validate()
-    rest = _check_positive("rest_volume_mm3", rest_volume_mm3)
-    _check_positive("spacing_mm", spacing_mm)
-    _check_positive("rtol", rtol)
+    rest = check_positive("rest_volume_mm3", rest_volume_mm3)
+    check_positive("spacing_mm", spacing_mm)
+    check_positive("rtol", rtol)
     if int(max_iterations) < 1:
-        raise ValueError(f"max_iterations must be >= 1, got {max_iterations}")
-    b = ESTIMATE_SCALE if scale is None else _check_positive("scale", scale)
+        raise InputError(f"max_iterations must be >= 1, got {max_iterations}")
+    b = ESTIMATE_SCALE if scale is None else check_positive("scale", scale)
     P = np.asarray(skeleton(params), dtype=float)
     rho = float(params.rho)
     V0 = float(params.V0)

@@ -30,6 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._errors import InputError
 from ._params import ShapeParams
 from ._skeleton import skeleton
 from ._topology import DEFAULT_TOPOLOGY, Topology
@@ -358,7 +359,7 @@ def field_and_gradient_from_skeleton(P, rho, points, topo: Topology = DEFAULT_TO
 def _flatten_points(points) -> tuple[jnp.ndarray, tuple[int, ...]]:
     points = jnp.asarray(points)
     if points.shape[-1] != 3:
-        raise ValueError(f"points must have a trailing axis of length 3, got {points.shape}")
+        raise InputError(f"points must have a trailing axis of length 3, got {points.shape}")
     if not jnp.issubdtype(points.dtype, jnp.floating):
         points = points.astype(jnp.float64)
     return points.reshape(-1, 3), points.shape[:-1]

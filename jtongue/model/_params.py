@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._errors import InputError
 from .._io import read_json_source, write_text_atomic
 
 #: Field names in the order of the flat vector view.
@@ -149,7 +150,7 @@ class ShapeParams(eqx.Module):
         """
         unknown = sorted(set(values) - set(FIELDS))
         if unknown:
-            raise ValueError(
+            raise InputError(
                 f"unknown ShapeParams field(s) {unknown}; valid fields are {list(FIELDS)}"
             )
         # the base's fields as pytree leaves (FIELDS order): equinox's attribute access and
@@ -198,9 +199,9 @@ class ShapeParams(eqx.Module):
         for name in FIELDS:
             value = np.asarray(getattr(self, name), dtype=float)
             if not np.all(np.isfinite(value)):
-                raise ValueError(f"ShapeParams.{name} must be finite, got {value.tolist()}")
+                raise InputError(f"ShapeParams.{name} must be finite, got {value.tolist()}")
             if name in POSITIVE_FIELDS and np.any(value <= 0):
-                raise ValueError(
+                raise InputError(
                     f"ShapeParams.{name} must be > 0 ({UNITS[name]}), got {value.tolist()}"
                 )
         return self
@@ -228,16 +229,16 @@ class ShapeParams(eqx.Module):
         """
         doc, where = read_json_source(source, "params")
         if not isinstance(doc, Mapping):
-            raise ValueError(f"{where}: expected a JSON object")
+            raise InputError(f"{where}: expected a JSON object")
         values = doc.get("params", doc)
         values = {k: v for k, v in values.items() if k not in ("format", "version", "units")}
         for k, v in values.items():
             if not isinstance(v, int | float) or isinstance(v, bool):
-                raise ValueError(f"{where}: field {k!r} must be a number, got {v!r}")
+                raise InputError(f"{where}: field {k!r} must be a number, got {v!r}")
         try:
             return cls.from_dict(values)
         except ValueError as exc:
-            raise ValueError(f"{where}: {exc}") from exc
+            raise InputError(f"{where}: {exc}") from exc
 
 
 _POSITIVE_INDEX = np.array([FIELDS.index(k) for k in POSITIVE_FIELDS])
@@ -262,7 +263,7 @@ def host_params(vector: np.ndarray, *, validate: bool = True) -> ShapeParams:
     """
     v = np.array(vector, dtype=np.float64)
     if v.shape != (len(FIELDS),):
-        raise ValueError(f"a ShapeParams vector has {len(FIELDS)} entries, got shape {v.shape}")
+        raise InputError(f"a ShapeParams vector has {len(FIELDS)} entries, got shape {v.shape}")
     v.flags.writeable = False
     params = jax.tree_util.tree_unflatten(_treedef(), [v[i, ...] for i in range(len(FIELDS))])
     if validate and not (np.all(np.isfinite(v)) and np.all(v[_POSITIVE_INDEX] > 0)):
@@ -295,7 +296,7 @@ def vector_to_params(vector: Any) -> ShapeParams:
     """The one conversion of a flat vector (trailing axis of length 23) to ShapeParams."""
     vector = jnp.asarray(vector)
     if vector.shape[-1] != len(FIELDS):
-        raise ValueError(f"expected a vector of {len(FIELDS)} values, got shape {vector.shape}")
+        raise InputError(f"expected a vector of {len(FIELDS)} values, got shape {vector.shape}")
     return ShapeParams(**{k: vector[..., i] for i, k in enumerate(FIELDS)})
 
 
@@ -303,5 +304,5 @@ def field_mask(names: Sequence[str]) -> np.ndarray:
     """Boolean mask over :data:`FIELDS` that is True for the named fields."""
     unknown = sorted(set(names) - set(FIELDS))
     if unknown:
-        raise ValueError(f"unknown ShapeParams field(s) {unknown}; valid: {list(FIELDS)}")
+        raise InputError(f"unknown ShapeParams field(s) {unknown}; valid: {list(FIELDS)}")
     return np.array([k in names for k in FIELDS])

@@ -15,6 +15,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
+from .._errors import InputError
 from ._params import ShapeParams
 
 #: Index of the median point each lateral point hangs off, and its side (-1 right, +1 left).
@@ -118,7 +119,7 @@ def skeleton_paper_equations(x0: Any, y0: Any, z0: Any, l: Any, a: Any) -> jnp.n
     l = jnp.asarray(l, dtype=float)
     a = jnp.asarray(a, dtype=float)
     if l.shape != (9,) or a.shape != (6,):
-        raise ValueError(f"expected l of 9 and a of 6 values, got {l.shape} and {a.shape}")
+        raise InputError(f"expected l of 9 and a of 6 values, got {l.shape} and {a.shape}")
     s, c = jnp.sin, jnp.cos
     v0 = jnp.array([x0, y0, z0], dtype=float)
     v1 = jnp.array([v0[0] + l[0] * s(a[0]), v0[1] - l[0] * c(a[0]), v0[2]])

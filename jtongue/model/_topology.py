@@ -20,6 +20,8 @@ from functools import cached_property
 
 import numpy as np
 
+from .._errors import InputError
+
 #: The default topology: tip fan and two quad strips, mirror-symmetric about z = 0.
 #: Rows are (right, median, left) = (4, 1, 5), (6, 2, 7), (8, 3, 9).  Triangles wind so that
 #: their normals point to the dorsal side.
@@ -91,7 +93,7 @@ class Topology:
     def edge_weights(self) -> np.ndarray:
         """-1 for every edge shared by two triangles, 0 for boundary edges."""
         if np.any(self.edge_triangle_count > 2):
-            raise ValueError("topology is not a 2-manifold: an edge has more than two triangles")
+            raise InputError("topology is not a 2-manifold: an edge has more than two triangles")
         if not self.bulge_correction:
             return np.zeros(len(self.edges))
         return np.where(self.edge_triangle_count == 2, -1.0, 0.0)
@@ -141,7 +143,7 @@ class Topology:
         for i, t in enumerate(self.triangles.tolist()):
             j = tri_key.get(tuple(sorted(mirror[t])))
             if j is None:
-                raise ValueError("topology is not mirror-symmetric under the given mirror")
+                raise InputError("topology is not mirror-symmetric under the given mirror")
             if j == i or i < j:
                 keep.append(i)
                 w_t.append(1.0 if j == i else 2.0)

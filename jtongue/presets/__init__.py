@@ -11,6 +11,7 @@ from functools import lru_cache
 from importlib import resources
 from typing import Any
 
+from .._errors import InputError
 from ..model import ShapeParams
 
 #: The seven vowels of the paper's figure 4, in its order: ARPAbet -> (IPA, key word).
@@ -32,7 +33,7 @@ def _document() -> dict[str, Any]:
     try:
         text = resources.files(__package__).joinpath(PRESET_FILE).read_text()
     except FileNotFoundError as exc:  # pragma: no cover - the file ships with the package
-        raise ValueError(
+        raise InputError(
             f"preset file {PRESET_FILE} is missing; run `jtongue presets build`"
         ) from exc
     return json.loads(text)
@@ -58,7 +59,7 @@ def info(name: str) -> dict[str, Any]:
         if name in by_ipa:
             key = by_ipa[name]
         else:
-            raise ValueError(f"unknown preset {name!r}; available: {', '.join(presets)}")
+            raise InputError(f"unknown preset {name!r}; available: {', '.join(presets)}")
     return presets[key]
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from .._errors import InputError
 from .._io import write_bytes_atomic
 from ..geometry import Palate, sagittal_section
 from ..model import ShapeParams, skeleton
@@ -113,7 +114,7 @@ def save_figure(fig, path: str | os.PathLike, dpi: int = 110) -> Path:
     path = Path(path)
     if path.suffix.lower() != ".png":
         _close(fig)
-        raise ValueError(f"cannot write {path}: pictures are written as .png")
+        raise InputError(f"cannot write {path}: pictures are written as .png")
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
     _close(fig)

@@ -21,6 +21,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from .._errors import InputError
+
 # speak_lib.h constants (espeak-ng 1.49+; the ABI is stable across 1.5x).
 AUDIO_OUTPUT_SYNCHRONOUS = 2
 POS_CHARACTER = 1
@@ -138,12 +140,12 @@ def synthesize(text: str, *, voice: str = "en-us", rate: float = 1.0) -> EspeakR
     """
     loaded = _library()
     if loaded is None:
-        raise ValueError("libespeak-ng is not installed (apt-get install espeak-ng)")
+        raise InputError("libespeak-ng is not installed (apt-get install espeak-ng)")
     lib, sample_rate = loaded
     wpm = round(DEFAULT_WPM * rate)
     if not WPM_RANGE[0] <= wpm <= WPM_RANGE[1]:
         lo, hi = (w / DEFAULT_WPM for w in WPM_RANGE)
-        raise ValueError(f"rate {rate} is outside espeak-ng's range {lo:.2f}-{hi:.2f} "
+        raise InputError(f"rate {rate} is outside espeak-ng's range {lo:.2f}-{hi:.2f} "
                          f"({WPM_RANGE[0]}-{WPM_RANGE[1]} words per minute)")
     events: list[tuple[str, int]] = []
     chunks: list[np.ndarray] = []
@@ -167,7 +169,7 @@ def synthesize(text: str, *, voice: str = "en-us", rate: float = 1.0) -> EspeakR
     data = text.encode("utf-8")
     with _LOCK:
         if lib.espeak_SetVoiceByName(voice.encode()) != 0:
-            raise ValueError(f"espeak-ng has no voice {voice!r} (see `espeak-ng --voices`)")
+            raise InputError(f"espeak-ng has no voice {voice!r} (see `espeak-ng --voices`)")
         lib.espeak_SetParameter(ESPEAK_RATE, wpm, 0)
         lib.espeak_SetSynthCallback(c_callback)
         buf = ctypes.create_string_buffer(data)
@@ -176,7 +178,7 @@ def synthesize(text: str, *, voice: str = "en-us", rate: float = 1.0) -> EspeakR
         lib.espeak_Synchronize()
         stressed = _stressed_tokens(lib, data)
     if status != 0:
-        raise ValueError(f"espeak-ng could not synthesise the text (error {status})")
+        raise InputError(f"espeak-ng could not synthesise the text (error {status})")
     audio = np.concatenate(chunks) if chunks else np.zeros(0, dtype=np.int16)
     end = max(end_sample[0], audio.size, events[-1][1] if events else 0) / sample_rate
     stresses = _align_stress([ipa for ipa, _ in events], stressed)

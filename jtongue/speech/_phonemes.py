@@ -19,6 +19,8 @@ import re
 import unicodedata
 from dataclasses import dataclass
 
+from .._errors import InputError
+
 #: Label of a pause / silence segment.
 PAUSE = "PAU"
 
@@ -251,7 +253,7 @@ def parse_label(label: str, *, alphabet: str = "auto",
         Naming the label and ``where`` and listing the inventory.
     """
     if alphabet not in ALPHABETS:
-        raise ValueError(f"unknown phoneme alphabet {alphabet!r}; use one of {ALPHABETS}")
+        raise InputError(f"unknown phoneme alphabet {alphabet!r}; use one of {ALPHABETS}")
     text = label.strip()
     if text.lower() in PAUSE_LABELS:
         return [(PAUSE, 0)]
@@ -269,7 +271,7 @@ def parse_label(label: str, *, alphabet: str = "auto",
         key = text.lstrip("\"'%")
         if key in _SAMPA_TABLE:
             return [(p, stress if INVENTORY[p].is_vowel else 0) for p in _SAMPA_TABLE[key]]
-    raise ValueError(
+    raise InputError(
         f"{where}: unknown phoneme {label!r} (alphabet {alphabet}); the inventory is "
         f"{inventory_text()}"
     )

@@ -12,6 +12,7 @@ import math
 import os
 from pathlib import Path
 
+from .._errors import InputError
 from ._phonemes import parse_label
 from ._timeline import Segment, Timeline
 
@@ -29,18 +30,18 @@ def _read_text(path: Path) -> str:
     try:
         return path.read_text(encoding="utf-8-sig")
     except FileNotFoundError as exc:
-        raise ValueError(f"phoneme file {path} does not exist") from exc
+        raise InputError(f"phoneme file {path} does not exist") from exc
     except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"cannot read phoneme file {path}: {exc}") from exc
+        raise InputError(f"cannot read phoneme file {path}: {exc}") from exc
 
 
 def _number(text: str, *, where: str, what: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise ValueError(f"{where}: {what} {text!r} is not a number") from None
+        raise InputError(f"{where}: {what} {text!r} is not a number") from None
     if not math.isfinite(value):
-        raise ValueError(f"{where}: {what} {text!r} is not finite")
+        raise InputError(f"{where}: {what} {text!r} is not finite")
     return value
 
 
@@ -70,7 +71,7 @@ def read_table(path: str | os.PathLike, *, alphabet: str = "auto",
     lines = [(n, ln) for n, ln in enumerate(text.splitlines(), 1)
              if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:
-        raise ValueError(f"{path}: no phoneme rows")
+        raise InputError(f"{path}: no phoneme rows")
     if delimiter is None:
         delimiter = "\t" if "\t" in lines[0][1] else ","
     rows = list(csv.reader(io.StringIO("\n".join(ln for _, ln in lines)),
@@ -82,14 +83,14 @@ def read_table(path: str | os.PathLike, *, alphabet: str = "auto",
         columns = _header_columns(first, path)
         body = body[1:]
         if not body:
-            raise ValueError(f"{path}: header but no phoneme rows")
+            raise InputError(f"{path}: header but no phoneme rows")
     ip, i0, i1, istress = columns
     segments: list[Segment] = []
     for lineno, row in body:
         where = f"{path} line {lineno}"
         need = max(c for c in columns if c is not None) + 1
         if len(row) < need:
-            raise ValueError(
+            raise InputError(
                 f"{where}: expected columns phoneme, start, end, got {len(row)} value(s) "
                 f"{row!r}"
             )
@@ -107,7 +108,7 @@ def _header_columns(header: list[str], path: Path) -> tuple[int, int, int, int |
         for i, h in enumerate(header):
             if h in names:
                 return i
-        raise ValueError(f"{path}: header {header} has no {what} column")
+        raise InputError(f"{path}: header {header} has no {what} column")
 
     stress = header.index("stress") if "stress" in header else None
     return (find(_HEADER_PHONEME, "phoneme"), find(_HEADER_START, "start"),
@@ -118,7 +119,7 @@ def _segments_for(label: str, start: float, end: float, alphabet: str, where: st
                   stress_override: int | None = None) -> list[Segment]:
     """Segments of one labelled interval (an IPA combination splits the interval evenly)."""
     if end <= start:
-        raise ValueError(
+        raise InputError(
             f"{where}: segment {label!r} has non-positive length (start {start} s, end {end} s)"
         )
     parts = parse_label(label, alphabet=alphabet, where=where)
@@ -134,7 +135,7 @@ def _segments_for(label: str, start: float, end: float, alphabet: str, where: st
 
 def _timeline(segments: list[Segment], path: Path) -> Timeline:
     if not segments:
-        raise ValueError(f"{path}: no phoneme rows")
+        raise InputError(f"{path}: no phoneme rows")
     return Timeline(segments, source=str(path))
 
 
@@ -156,15 +157,15 @@ def read_pho(path: str | os.PathLike, *, alphabet: str = "sampa") -> Timeline:
         where = f"{path} line {lineno}"
         fields = stripped.split()
         if len(fields) < 2:
-            raise ValueError(f"{where}: expected 'phoneme duration_ms [pos pitch]...', "
+            raise InputError(f"{where}: expected 'phoneme duration_ms [pos pitch]...', "
                              f"got {stripped!r}")
         dur = _number(fields[1], where=where, what="duration") / 1000.0
         if dur <= 0:
-            raise ValueError(f"{where}: segment {fields[0]!r} has non-positive duration "
+            raise InputError(f"{where}: segment {fields[0]!r} has non-positive duration "
                              f"{fields[1]} ms")
         pitch = fields[2:]
         if len(pitch) % 2:
-            raise ValueError(f"{where}: pitch targets must come in (position, Hz) pairs")
+            raise InputError(f"{where}: pitch targets must come in (position, Hz) pairs")
         segments.extend(_segments_for(fields[0], t, t + dur, alphabet, where))
         t += dur
     return _timeline(segments, path)
@@ -188,38 +189,38 @@ def read_textgrid(path: str | os.PathLike, *, tier: str | None = None,
 
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"TextGrid file {path} does not exist")
+        raise InputError(f"TextGrid file {path} does not exist")
     try:
         grid = tgio.openTextgrid(str(path), includeEmptyIntervals=False)
     except Exception as exc:  # praatio raises assorted types on malformed files
-        raise ValueError(f"{path}: not a readable TextGrid ({type(exc).__name__}: {exc})") \
+        raise InputError(f"{path}: not a readable TextGrid ({type(exc).__name__}: {exc})") \
             from exc
     names = list(grid.tierNames)
     chosen = _choose_tier(names, tier, path)
     entry = grid.getTier(chosen)
     if getattr(entry, "tierType", "") != "IntervalTier":
-        raise ValueError(f"{path}: tier {chosen!r} is a point tier, not an interval (phone) "
+        raise InputError(f"{path}: tier {chosen!r} is a point tier, not an interval (phone) "
                          "tier")
     segments: list[Segment] = []
     for k, (start, end, label) in enumerate(entry.entries):
         where = f"{path} tier {chosen!r} interval {k + 1}"
         segments.extend(_segments_for(label, float(start), float(end), alphabet, where))
     if not segments:
-        raise ValueError(f"{path}: tier {chosen!r} has no labelled intervals")
+        raise InputError(f"{path}: tier {chosen!r} has no labelled intervals")
     return _timeline(segments, path)
 
 
 def _choose_tier(names: list[str], tier: str | None, path: Path) -> str:
     if tier is not None:
         if tier not in names:
-            raise ValueError(f"{path}: no tier named {tier!r}; tiers are {names}")
+            raise InputError(f"{path}: no tier named {tier!r}; tiers are {names}")
         return tier
     lowered = {n: n.strip().lower() for n in names}
     for wanted in PHONE_TIER_NAMES:
         for name, low in lowered.items():
             if low == wanted or low.endswith(" " + wanted) or low.endswith("-" + wanted):
                 return name
-    raise ValueError(
+    raise InputError(
         f"{path}: no phone tier (looked for {', '.join(PHONE_TIER_NAMES)}); tiers are "
         f"{names}; name one with tier=..."
     )

@@ -18,6 +18,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from .._errors import InputError
 from .._io import write_bytes_atomic
 from . import _espeak as espeak
 from ._phonemes import INVENTORY, PAUSE, ipa_to_arpabet
@@ -112,7 +113,7 @@ class Utterance:
     def wav_bytes(self) -> bytes:
         """The audio as a 16-bit mono WAV file."""
         if self.audio is None or self.sample_rate is None:
-            raise ValueError(f"no audio: the {self.backend} backend does not synthesise sound "
+            raise InputError(f"no audio: the {self.backend} backend does not synthesise sound "
                              "(install espeak-ng for audio)")
         out = io.BytesIO()
         with wave.open(out, "wb") as w:
@@ -156,17 +157,17 @@ def from_text(text: str, *, rate: float = 1.0, backend: str = "auto", voice: str
         or (fallback) a word missing from the CMU dictionary.
     """
     if backend not in BACKENDS:
-        raise ValueError(f"unknown text backend {backend!r}; use one of {BACKENDS}")
+        raise InputError(f"unknown text backend {backend!r}; use one of {BACKENDS}")
     if not isinstance(rate, int | float) or not math.isfinite(rate) or rate <= 0:
-        raise ValueError(f"rate must be a positive number, got {rate!r}")
+        raise InputError(f"rate must be a positive number, got {rate!r}")
     if not _WORD_RE.findall(text or "") or not re.search(r"[A-Za-z]", text or ""):
-        raise ValueError("text is empty: give at least one word")
+        raise InputError("text is empty: give at least one word")
     notes: list[str] = []
     if backend in ("auto", "espeak"):
         if espeak.available():
             return _from_espeak(text, rate=rate, voice=voice)
         if backend == "espeak":
-            raise ValueError("backend 'espeak' asked for but libespeak-ng is not installed "
+            raise InputError("backend 'espeak' asked for but libespeak-ng is not installed "
                              "(apt-get install espeak-ng); use backend='cmudict'")
         notes.append("libespeak-ng not found: CMU dictionary + duration table, no audio")
     timeline = _from_cmudict(text, rate=rate, table=durations or DurationTable())
@@ -177,7 +178,7 @@ def from_text(text: str, *, rate: float = 1.0, backend: str = "auto", voice: str
 def _from_espeak(text: str, *, rate: float, voice: str) -> Utterance:
     result = espeak.synthesize(text, voice=voice, rate=rate)
     if not result.events:
-        raise ValueError("text is empty: espeak-ng produced no phonemes")
+        raise InputError("text is empty: espeak-ng produced no phonemes")
     segments: list[Segment] = []
     times = [e.time for e in result.events] + [result.end]
     for k, ev in enumerate(result.events):
@@ -186,14 +187,14 @@ def _from_espeak(text: str, *, rate: float, voice: str) -> Utterance:
             continue  # zero-length markers (clause ends) carry no articulation
         parts = ipa_to_arpabet(ev.ipa) if ev.ipa else (PAUSE,)
         if parts is None:
-            raise ValueError(f"espeak-ng phoneme {ev.ipa!r} has no ARPAbet equivalent")
+            raise InputError(f"espeak-ng phoneme {ev.ipa!r} has no ARPAbet equivalent")
         if not parts:
             parts = (PAUSE,)
         segments.extend(_split(parts, start, end, ev.stress, ev.ipa))
     if segments and segments[0].start > 0:
         segments.insert(0, Segment(PAUSE, 0.0, segments[0].start, label="(start)"))
     if not any(not s.is_pause for s in segments):
-        raise ValueError("text is empty: espeak-ng produced no phonemes")
+        raise InputError("text is empty: espeak-ng produced no phonemes")
     timeline = Timeline(segments, source="espeak-ng")
     return Utterance(text, timeline, "espeak", audio=result.audio,
                      sample_rate=result.sample_rate)
@@ -223,7 +224,7 @@ def _from_cmudict(text: str, *, rate: float, table: DurationTable) -> Timeline:
     tokens = _WORD_RE.findall(text)
     missing = [t for t in tokens if t[0].isalpha() and t.lower() not in dictionary]
     if missing:
-        raise ValueError(
+        raise InputError(
             f"word(s) {sorted(set(missing))} are not in the CMU dictionary; install espeak-ng "
             "for out-of-vocabulary words, or give timed phonemes (--phonemes/--textgrid)"
         )

@@ -6,6 +6,7 @@ import math
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, replace
 
+from .._errors import InputError
 from ._phonemes import INVENTORY, PAUSE, Phoneme, inventory_text
 
 #: Segments closer than this (s) count as touching; gaps shorter than it are closed.
@@ -86,30 +87,30 @@ class Timeline(Sequence[Segment]):
         items = list(segments)
         where = f"{source}: " if source else ""
         if not items:
-            raise ValueError(f"{where}timeline has no segments")
+            raise InputError(f"{where}timeline has no segments")
         out: list[Segment] = []
         for i, seg in enumerate(items):
             name = f"{where}segment {i} ({seg.label or seg.phoneme}, {seg.start}-{seg.end} s)"
             if seg.phoneme not in INVENTORY:
-                raise ValueError(
+                raise InputError(
                     f"{name}: unknown phoneme {seg.phoneme!r}; the inventory is "
                     f"{inventory_text()}"
                 )
             if not (math.isfinite(seg.start) and math.isfinite(seg.end)):
-                raise ValueError(f"{name}: times must be finite")
+                raise InputError(f"{name}: times must be finite")
             if seg.start < 0:
-                raise ValueError(f"{name}: start must be >= 0 s")
+                raise InputError(f"{name}: start must be >= 0 s")
             if seg.end - seg.start <= TIME_TOLERANCE_S:
-                raise ValueError(
+                raise InputError(
                     f"{name}: non-positive length {seg.end - seg.start:.6g} s (end must be "
                     "after start)"
                 )
             if seg.stress not in (0, 1, 2):
-                raise ValueError(f"{name}: stress must be 0, 1 or 2, got {seg.stress}")
+                raise InputError(f"{name}: stress must be 0, 1 or 2, got {seg.stress}")
             if out:
                 prev = out[-1]
                 if seg.start < prev.end - TIME_TOLERANCE_S:
-                    raise ValueError(
+                    raise InputError(
                         f"{name}: overlaps the previous segment ({prev.label or prev.phoneme}, "
                         f"ends at {prev.end} s)"
                     )
@@ -199,7 +200,7 @@ class Timeline(Sequence[Segment]):
             label, dur = item[0], float(item[1])
             parts = parse_label(str(label), where=f"{source or 'item'} {k}")
             if not math.isfinite(dur) or dur <= 0:
-                raise ValueError(
+                raise InputError(
                     f"{source or 'item'} {k} ({label}): duration must be > 0 s, got {dur}"
                 )
             share = dur / len(parts)
@@ -213,7 +214,7 @@ class Timeline(Sequence[Segment]):
     def scaled(self, factor: float) -> Timeline:
         """The same utterance with every time multiplied by ``factor`` (> 0)."""
         if not math.isfinite(factor) or factor <= 0:
-            raise ValueError(f"time scale factor must be > 0, got {factor}")
+            raise InputError(f"time scale factor must be > 0, got {factor}")
         return Timeline(
             [replace(s, start=s.start * factor, end=s.end * factor) for s in self._segments],
             source=self.source,

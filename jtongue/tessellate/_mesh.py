@@ -19,7 +19,9 @@ import jax.numpy as jnp
 import numpy as np
 from skimage import measure
 
+from .._errors import InputError
 from .._io import write_bytes_atomic
+from .._padding import bucket
 from ..model import ShapeParams, field_and_gradient_from_skeleton, field_from_skeleton, skeleton
 
 #: Mesh file formats :meth:`Mesh.save` writes, by suffix.
@@ -48,9 +50,9 @@ class Mesh:
         self.vertices = np.ascontiguousarray(vertices, dtype=np.float64)
         self.faces = np.ascontiguousarray(faces, dtype=np.int64)
         if self.vertices.ndim != 2 or self.vertices.shape[1] != 3:
-            raise ValueError(f"Mesh.vertices must be (V, 3), got {self.vertices.shape}")
+            raise InputError(f"Mesh.vertices must be (V, 3), got {self.vertices.shape}")
         if self.faces.ndim != 2 or self.faces.shape[1] != 3:
-            raise ValueError(f"Mesh.faces must be (F, 3), got {self.faces.shape}")
+            raise InputError(f"Mesh.faces must be (F, 3), got {self.faces.shape}")
         self.info = dict(info or {})
 
     def __repr__(self) -> str:
@@ -146,7 +148,7 @@ class Mesh:
         path = Path(path)
         fmt = path.suffix.lower().lstrip(".")
         if fmt not in MESH_FORMATS:
-            raise ValueError(
+            raise InputError(
                 f"cannot write {path}: unknown mesh format {path.suffix!r}; "
                 f"use one of {', '.join('.' + f for f in MESH_FORMATS)}"
             )
@@ -158,11 +160,6 @@ class Mesh:
 
 
 # ---------------------------------------------------------------------- field evaluation
-def _bucket(n: int) -> int:
-    """Padded batch size: powers of two from 4096, so shapes repeat across calls."""
-    return max(4096, 1 << math.ceil(math.log2(max(n, 1))))
-
-
 @jax.jit
 def _field_points(P, rho, pts):
     return field_from_skeleton(P, rho, pts)
@@ -175,7 +172,7 @@ def _field_grad_points(P, rho, pts):
 
 def _eval(P, rho, pts: np.ndarray, dtype=np.float32) -> np.ndarray:
     n = len(pts)
-    m = _bucket(n)
+    m = bucket(n, 4096)
     buf = np.zeros((m, 3), dtype=dtype)
     buf[:n] = pts
     buf[n:] = pts[0] if n else 0.0
@@ -184,7 +181,7 @@ def _eval(P, rho, pts: np.ndarray, dtype=np.float32) -> np.ndarray:
 
 def _eval_grad(P, rho, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = len(pts)
-    m = _bucket(n)
+    m = bucket(n, 4096)
     buf = np.zeros((m, 3))
     buf[:n] = pts
     buf[n:] = pts[0] if n else 0.0
@@ -306,18 +303,18 @@ def tessellate(params: ShapeParams, method: str = "marching_cubes", spacing_mm: 
         from ._shrinkwrap import shrinkwrap
 
         if spacing_mm != 1.0 or not refine or not narrow_band:
-            raise ValueError("spacing_mm, refine and narrow_band are marching-cubes options; "
+            raise InputError("spacing_mm, refine and narrow_band are marching-cubes options; "
                             "shrinkwrap takes alpha, lmax and tolerance_mm")
 
         return shrinkwrap(params, **options)
     if method != "marching_cubes":
-        raise ValueError(
+        raise InputError(
             f"unknown tessellation method {method!r}; use 'marching_cubes' or 'shrinkwrap'"
         )
     if options:
         raise TypeError(f"unexpected options for marching_cubes: {sorted(options)}")
     if not (np.isfinite(spacing_mm) and spacing_mm > 0):
-        raise ValueError(f"spacing_mm must be a positive number of mm, got {spacing_mm}")
+        raise InputError(f"spacing_mm must be a positive number of mm, got {spacing_mm}")
     params.validate()
     P = np.asarray(skeleton(params), dtype=np.float64)
     rho, V0 = float(params.rho), float(params.V0)
@@ -330,7 +327,7 @@ def tessellate(params: ShapeParams, method: str = "marching_cubes", spacing_mm: 
         counts = [int(math.ceil((hi[i] - lo[i]) / (k * h))) * k + 1 for i in range(3)]
         total = counts[0] * counts[1] * counts[2]
         if total > MAX_GRID_NODES:
-            raise ValueError(
+            raise InputError(
                 f"spacing_mm={spacing_mm} needs a grid of {total:,} nodes "
                 f"({' x '.join(map(str, counts))}), more than the limit {MAX_GRID_NODES:,}; "
                 "use a larger spacing"

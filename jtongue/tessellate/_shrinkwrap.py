@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from .._errors import InputError
 from ..model import DEFAULT_TOPOLOGY, ShapeParams, skeleton
 from ._mesh import Mesh, _eval_grad
 
@@ -757,7 +758,7 @@ def safe_lmax(alpha: float, beta: float) -> float:
     S-shaped wiggle cannot hide between two end points whose normals agree.
     """
     if not (alpha > 0 and beta > 0):
-        raise ValueError(f"alpha and beta must be positive, got alpha={alpha}, beta={beta}")
+        raise InputError(f"alpha and beta must be positive, got alpha={alpha}, beta={beta}")
     return float(alpha / beta)
 
 
@@ -775,25 +776,25 @@ def deviation_bound(lmax: float, alpha: float) -> float:
 def _check_options(alpha: float, lmax: float, tolerance_mm: float | None, growth: float,
                    seed: str, reference_spacing_mm: float | None, max_vertices: int) -> None:
     if not (np.isfinite(alpha) and 0 < alpha < math.pi / 2):
-        raise ValueError(f"alpha must be an angle in (0, pi/2) rad, got {alpha}")
+        raise InputError(f"alpha must be an angle in (0, pi/2) rad, got {alpha}")
     if not (np.isfinite(lmax) and lmax > 0):
-        raise ValueError(f"lmax must be a positive length in mm, got {lmax}")
+        raise InputError(f"lmax must be a positive length in mm, got {lmax}")
     if tolerance_mm is not None and not (np.isfinite(tolerance_mm) and tolerance_mm > 0):
-        raise ValueError(
+        raise InputError(
             f"tolerance_mm must be a positive length in mm or None, got {tolerance_mm}"
         )
     if not (np.isfinite(growth) and 0 < growth <= 1):
-        raise ValueError(f"growth must be in (0, 1], got {growth}")
+        raise InputError(f"growth must be in (0, 1], got {growth}")
     if seed not in ("auto", "sphere", "marching_cubes"):
-        raise ValueError(f"seed must be 'auto', 'sphere' or 'marching_cubes', got {seed!r}")
+        raise InputError(f"seed must be 'auto', 'sphere' or 'marching_cubes', got {seed!r}")
     if reference_spacing_mm is not None and not (
         np.isfinite(reference_spacing_mm) and reference_spacing_mm > 0
     ):
-        raise ValueError(
+        raise InputError(
             f"reference_spacing_mm must be a positive length in mm, got {reference_spacing_mm}"
         )
     if max_vertices < 12:
-        raise ValueError(f"max_vertices must be at least 12, got {max_vertices}")
+        raise InputError(f"max_vertices must be at least 12, got {max_vertices}")
 
 
 def _shrink_from_sphere(run: _Run, P: np.ndarray, rho: float, V0: float, crit: Criteria,
@@ -987,7 +988,7 @@ def shrinkwrap(params: ShapeParams, *, alpha: float = DEFAULT_ALPHA, lmax: float
         run.flag(f"total charge {Q:g} <= 0: the far field is not a sphere")
     problem = run.problem
     if problem is not None and seed == "sphere":
-        raise ValueError(
+        raise InputError(
             f"shrink-wrap from a sphere failed ({problem}); use seed='auto' or "
             "seed='marching_cubes'"
         )
