@@ -26,17 +26,16 @@ import fitting
 import jtongue
 from _common import ROOT, table, timeit
 from fitting._contour import prepare_contour
-from fitting._fit import (
+from fitting._outline import RAY_COUNTS
+from fitting._problem import fit_polyline, tip_is_visible
+from fitting._settings import (
     _PRIOR_SIGMA,
     _SCALE,
     DEFAULT_FREE,
     END_ZONE_MM,
     EXTENT_SOFTNESS_MM,
     PRIOR_WEIGHT,
-    fit_polyline,
-    tip_is_visible,
 )
-from fitting._outline import RAY_COUNTS
 from jtongue.model import FIELDS, POSITIVE_FIELDS
 
 import numpy_reference as ref

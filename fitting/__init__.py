@@ -1,12 +1,26 @@
 """Fitting tongue shape parameters to measured sagittal contours.
 
 Flow: contour (CSV / image) -> :func:`prepare_contour` -> two-sided loss -> optimistix solver
--> :class:`FitResult` -> presets.
+-> :class:`FitResult` -> presets.  The stages live in private modules: settings
+(``_settings``), the problem and its residuals (``_problem``), the solver programs
+(``_programs``) and their compile cache (``_cache``), the restart and tip-hypothesis policy
+(``_policy``), the batch scheduler (``_batch``), results (``_result``) and these functions
+(``_api``).
 """
 
-from ._contour import Contour, ContourWarning, prepare_contour
-from ._fit import DEFAULT_FREE, SOLVERS, FitResult, fit_contour, fit_contours, initial_pose
-from ._workers import close_workers
+from ._api import (
+    fit_contour as fit_contour,
+    fit_contours as fit_contours,
+    initial_pose as initial_pose,
+)
+from ._contour import (
+    Contour as Contour,
+    ContourWarning as ContourWarning,
+    prepare_contour as prepare_contour,
+)
+from ._result import FitResult as FitResult
+from ._settings import DEFAULT_FREE as DEFAULT_FREE, SOLVERS as SOLVERS
+from ._workers import close_workers as close_workers
 
 __all__ = [
     "DEFAULT_FREE",

@@ -1,5 +1,5 @@
 """The fit's solvers: optimistix's, with the Levenberg-Marquardt settings of
-:mod:`fitting._fit` (imported only when a fit program is traced, not to run a compiled one)."""
+:mod:`fitting._settings` (imported only when a fit program is traced, not to run a compiled one)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import optimistix as optx
 
 from jtongue import InputError
 
-from ._fit import ATOL, LM_CUTOFFS, LM_INITIAL_STEP, RTOL, SOLVERS
+from ._settings import ATOL, LM_CUTOFFS, LM_INITIAL_STEP, RTOL, SOLVERS
 
 
 class _TrustRegion(optx.ClassicalTrustRegion):

@@ -89,7 +89,7 @@ def _shares(n: int, workers: int) -> list[tuple[int, int]]:
 
 
 def fit_in_workers(batch: list, workers: int, options: dict, progress: bool) -> list:
-    """Fit ``batch`` with :func:`fitting._fit._fit_contours` in ``workers`` processes."""
+    """Fit ``batch`` with :func:`fitting._batch.fit_batch` in ``workers`` processes."""
     shares = _shares(len(batch), workers)
     with _LOCK:
         _POOL[:] = [w for w in _POOL if w.alive()]
@@ -187,7 +187,7 @@ def _unpack(packed: dict) -> list:
     """The results of :func:`_pack`'s table."""
     from jtongue.model import host_params
 
-    from ._fit import FitResult
+    from ._result import FitResult
 
     n = packed["n"]
     cols = {}
@@ -208,7 +208,11 @@ def _serve() -> None:
     out = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)  # anything printed goes to stderr, not into the replies
     inp = sys.stdin.buffer
-    from fitting._fit import _fit_contours
+    import jtongue
+
+    # a process the library owns: float64 and the persistent compilation cache for all of it
+    jtongue.configure()
+    from ._batch import fit_batch
 
     while True:
         try:
@@ -218,7 +222,7 @@ def _serve() -> None:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
-                reply = ("ok", _pack(_fit_contours(batch, first, **options)))
+                reply = ("ok", _pack(fit_batch(batch, first, **options)))
             except Exception as e:  # noqa: BLE001 - handed to the caller, who raises it
                 reply = ("error", e)
         notes = [(str(w.message), w.category) for w in caught]

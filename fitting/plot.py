@@ -9,7 +9,7 @@ import numpy as np
 from jtongue.geometry import Palate
 from jtongue.render import draw_palate, draw_sagittal, new_figure, save_figure
 
-from ._fit import FitResult
+from ._result import FitResult
 
 
 def draw_fit(ax, result: FitResult, palate: Palate | None = None, *, title: str | None = None):

@@ -18,7 +18,8 @@ from jtongue.geometry import Palate
 from jtongue.model import ShapeParams
 from jtongue.presets import PRESET_FILE, VOWELS
 
-from ._fit import FitResult, fit_contour, initial_pose
+from ._api import fit_contour, initial_pose
+from ._result import FitResult
 
 #: Candidate surface thicknesses (rho/V0, mm) shared by all seven presets.  One thickness for
 #: every vowel keeps the presets one tongue whose skeleton moves (interpolating presets of

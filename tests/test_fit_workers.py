@@ -6,7 +6,7 @@ import pytest
 import data_synthetic
 import fitting
 from fitting import _workers
-from fitting._fit import host_vector
+from jtongue.model import host_vector
 
 
 def _batch():

@@ -39,25 +39,43 @@ def test_noiseless_model_contours_recover_every_identifiable_parameter(seed):
         assert abs(f[k] - t[k]) <= 1e-3 * scale, (k, t[k], f[k])
 
 
+def _identifiable(params):
+    """The default free fields as a contour determines them: ``rho / V0`` (the surface offset,
+    mm) instead of ``V0``, since the fit holds ``rho`` at its default while it varies here."""
+    d = params.to_dict()
+    return {**{k: d[k] for k in DEFAULT_FREE if k != "V0"}, "offset": d["rho"] / d["V0"]}
+
+
 def test_noisy_contours_recover_parameters_within_reported_uncertainty():
-    rng = np.random.default_rng(7)
-    inside, total = 0, 0
-    batch, truths = [], []
-    for seed in range(10, 22):
-        truth = data_synthetic.random_params(seed)
-        c = _contour(truth, step=4)
-        batch.append(c + rng.normal(0.0, 0.3, c.shape))
-        truths.append(truth)
+    """The reported standard deviations are the spread of the errors: over two noise draws
+    on twelve random tongues, the errors in units of their std fall within 1 and 3 std about as
+    often as a normal variable's do (a std too large or too small fails either way)."""
+    truths = [data_synthetic.random_params(seed) for seed in range(10, 22)]
+    batch, cases = [], []
+    for noise_seed in (7, 8):
+        rng = np.random.default_rng(noise_seed)
+        for truth in truths:
+            c = _contour(truth, step=4)
+            batch.append(c + rng.normal(0.0, 0.3, c.shape))
+            cases.append(truth)
     results = fitting.fit_contours(batch)
-    for truth, r in zip(truths, results, strict=True):
+    z = []
+    for truth, r in zip(cases, results, strict=True):
         assert r.converged, r.message
         assert 0.2 < r.rms_mm < 0.45  # the noise level, two-sided
         assert r.tip_visible  # whole contours: the model's tip ends where they end
-        t, f = truth.to_dict(), r.params.to_dict()
-        for k in DEFAULT_FREE:
-            total += 1
-            inside += abs(f[k] - t[k]) <= 3 * r.std[k]
-    assert inside / total >= 0.95, (inside, total)
+        t, f = _identifiable(truth), _identifiable(r.params)
+        # std of rho / V0 from that of V0 (rho fixed): d(rho/V0) = rho / V0^2 dV0
+        std = {**r.std, "offset": float(r.params.rho) / float(r.params.V0) ** 2 * r.std["V0"]}
+        z += [(f[k] - t[k]) / std[k] for k in t]
+    z = np.abs(np.array(z))
+    assert np.all(np.isfinite(z)) and len(z) == 2 * 12 * len(DEFAULT_FREE)
+    within1, within3 = np.mean(z <= 1.0), np.mean(z <= 3.0)
+    # normal: 68.3 % and 99.7 %, binomial spread on 216 values about 3 % at 1 std (here 59 %
+    # and 99.1 %, largest 3.1 std; with the stds doubled 92 % fall within 1, halved 81 % within 3)
+    assert 0.55 <= within1 <= 0.80, within1
+    assert within3 >= 0.95, within3
+    assert np.max(z) < 6.0, np.max(z)
 
 
 def test_contour_in_another_frame_without_tip_and_uneven_spacing_fits_well():
@@ -144,7 +162,7 @@ def test_sparse_tracings_cut_on_the_curl_are_tried_without_the_tip():
     (0.38-0.64 mm): points this far apart do not cancel a smooth misfit in the estimate.  Above
     SPARSE_SPACING_MM they are tried without the tip whatever their RMS; sparse tracings that
     do reach the tip keep it."""
-    from fitting._fit import SPARSE_SPACING_MM
+    from fitting._settings import SPARSE_SPACING_MM
 
     cases = [(238, False, (6, 12)), (310, False, (6, 12)), (326, False, (6, 12)),
              (516, False, (2, 5)), (528, False, (2, 5)),
@@ -166,7 +184,7 @@ def test_a_contour_cut_where_the_blade_curls_down_is_fitted_without_the_tip():
     ``tip="auto"`` sees the fit end far above its noise, solves it again as a contour without
     the tip and keeps that fit, single and in a batch alike."""
     from fitting._contour import prepare_contour
-    from fitting._fit import tip_is_visible
+    from fitting._problem import tip_is_visible
 
     contours = [_tracing_without_tip(k) for k in (109, 132)]
     batch = fitting.fit_contours(contours)
@@ -199,7 +217,8 @@ def test_noisy_contours_read_as_stopping_short_are_tried_with_the_tip_held():
     times its noise, fits the contour with the tip held, and solves it once more without the
     tip from that fit, which reaches the noise; single and in a batch alike."""
     from fitting._contour import prepare_contour
-    from fitting._fit import TIP_RETRY_FACTOR, tip_is_visible
+    from fitting._problem import tip_is_visible
+    from fitting._settings import TIP_RETRY_FACTOR
 
     contours = [_noisy_short_of_the_tip(1040, 1), _noisy_short_of_the_tip(1042, 1)]
     batch = fitting.fit_contours(contours)
@@ -310,6 +329,40 @@ def test_bad_contours_are_clear_errors():
             fitting.fit_contour(c, max_steps=steps)
         with pytest.raises(ValueError, match="max_steps must be a positive integer"):
             fitting.fit_contours([c], max_steps=steps)
+    for bad, match in (({"prior_weight": -1.0}, "prior_weight must be a finite number"),
+                       ({"prior_weight": "x"}, "prior_weight must be a finite number"),
+                       ({"palate": "default"}, "palate must be a jtongue.Palate"),
+                       ({"tip": "sometimes"}, "tip must be one of")):
+        with pytest.raises(jtongue.InputError, match=match):
+            fitting.fit_contour(c, **bad)
+    with pytest.raises(jtongue.InputError, match="palate must be a jtongue.Palate"):
+        fitting.fit_contours([c], palate=np.zeros(12))
+
+
+def test_the_fit_keeps_every_palate_field():
+    """The fit's palate penalty reads the Palate itself: in z = 0 its excess is the larger of
+    the dome's and the teeth's (finite where they set no bound), the rim lowered by
+    ``floor_drop`` included (a virtual palate's)."""
+    import jax.numpy as jnp
+
+    from fitting._problem import _palate_excess, host_palate
+
+    rng = np.random.default_rng(3)
+    pts = np.column_stack([rng.uniform(-80, 20, 4000), rng.uniform(-40, 30, 4000)])
+    for pal in (jtongue.Palate.default(), jtongue.Palate.default().virtual()):
+        held = host_palate(pal)
+        assert all(isinstance(x, np.ndarray) and x.dtype == np.float64
+                   for x in (held.center, held.radius, held.floor_drop, held.margin))
+        got = np.asarray(_palate_excess(held, jnp.asarray(pts)))
+        lifted = np.column_stack([pts, np.zeros(len(pts))])
+        want = np.maximum(np.asarray(pal.sphere_excess(lifted)),
+                          np.asarray(pal.teeth_excess(lifted)))
+        bounded = np.isfinite(want)
+        np.testing.assert_allclose(got[bounded], want[bounded], rtol=1e-12, atol=1e-12)
+        assert np.all(got[~bounded] == -1e3)
+    rim = float(jtongue.Palate.default().center[1])
+    drop = float(jtongue.Palate.default().virtual().floor_drop)
+    assert drop > 0 and np.any((pts[:, 1] < rim) & (pts[:, 1] > rim - drop))
 
 
 def test_contour_in_cm_warns_about_units_and_duplicates_are_dropped():
@@ -386,7 +439,8 @@ def test_levenberg_marquardt_starts_from_the_documented_damping():
     stops carrying the step size the override sets."""
     import jax.numpy as jnp
 
-    from fitting._fit import LM_CUTOFFS, LM_INITIAL_STEP, _make_solver
+    from fitting._programs import _make_solver
+    from fitting._settings import LM_CUTOFFS, LM_INITIAL_STEP
 
     lm = _make_solver("levenberg-marquardt")
     assert isinstance(lm.descent, optx.DampedNewtonDescent)
@@ -450,7 +504,8 @@ def test_reported_target_distances_are_true_distances_near_and_far_from_the_surf
     import jax.numpy as jnp
     from skimage import measure
 
-    from fitting._fit import PROJECTION_TOL_MM, _surface_distance
+    from fitting._problem import _surface_distance
+    from fitting._settings import PROJECTION_TOL_MM
     from jtongue.model import skeleton
 
     p = jtongue.ShapeParams.default()
@@ -479,7 +534,7 @@ def test_symmetric_fit_program_computes_the_same_residuals_and_jacobian():
     import jax
     import jax.numpy as jnp
 
-    from fitting import _fit
+    from fitting import _problem as _fit
     from fitting._contour import prepare_contour
 
     truth = jtongue.ShapeParams.default().replace(a2=0.9, l2=25.0)
@@ -491,7 +546,7 @@ def test_symmetric_fit_program_computes_the_same_residuals_and_jacobian():
     sym, full = _fit._spec(DEFAULT_FREE, True), _fit._spec(DEFAULT_FREE, False)
     assert sym.symmetric and not full.symmetric
     assert not _fit._spec((*DEFAULT_FREE, "l4"), True).symmetric  # a lateral field moves
-    prob = _fit._problem(c, init, sym, None, 128, _fit._bucket(len(_fit.fit_polyline(c)[1])))
+    prob = _fit._problem(c, init, sym, None, 128, _fit.padded_length(len(_fit.fit_polyline(c)[1])))
     prob = jax.tree_util.tree_map(jnp.asarray, prob)
     u = jnp.asarray(np.random.default_rng(0).normal(0, 0.3, len(DEFAULT_FREE)))
     def value_and_jacobian(spec):
@@ -541,9 +596,9 @@ def test_thick_tongues_fit_to_the_noise_from_their_own_geometry():
     grid-search pose alone: 3 of 7 within 0.02 mm, median 39 steps).  The loss keeps other
     minima, so not every vowel is claimed.  Batch and single fits build the same poses."""
     from fitting._contour import prepare_contour
-    from fitting._fit import host_vector
     from fitting._init import initial_candidates, initial_candidates_batch
     from jtongue import presets
+    from jtongue.model import host_vector
 
     rng = np.random.default_rng(5)
     at_truth, steps, denses = 0, [], []
@@ -600,7 +655,7 @@ def test_a_fit_far_above_the_noise_is_solved_again_from_the_other_pose(monkeypat
     root segment (where the poses of earlier versions led on contours without the tip); the
     other pose is the contour's own pose moved 8 mm, a higher starting loss than the wrong
     minimum's, from which the fit reaches the noise."""
-    import fitting._fit as F
+    from fitting import _policy
 
     truth = data_synthetic.random_params(145)
     c = data_synthetic.model_contour(truth)
@@ -615,8 +670,8 @@ def test_a_fit_far_above_the_noise_is_solved_again_from_the_other_pose(monkeypat
     far = pose.replace(x0=pose.x0 + 8.0)
     other = fitting.fit_contour(c, init=far)
     assert other.rms_mm < 1.2 * other.noise_mm
-    monkeypatch.setattr(F, "_candidates", lambda contour, free, tip="auto": (far, wrong.params))
-    monkeypatch.setattr(F, "initial_candidates_batch",
+    # the one place both paths take their candidate poses from
+    monkeypatch.setattr(_policy, "initial_candidates_batch",
                         lambda denses, **_: [(far, wrong.params)] * len(denses))
     r = fitting.fit_contour(c)
     assert r.starts == 2 and r.converged
@@ -655,3 +710,114 @@ def test_a_batch_with_slow_and_fast_fits_gives_each_its_own_result():
         for k, v in s.std.items():
             assert b.std[k] == pytest.approx(v, rel=1e-6)
         np.testing.assert_allclose(b.model_contour_mm, s.model_contour_mm, atol=1e-9)
+
+
+_WITHOUT_X64 = """
+import json, sys
+import numpy as np
+import jax, jtongue, fitting
+from jtongue.model import host_vector
+c = np.loadtxt(sys.argv[1], delimiter=",")
+one = fitting.fit_contour(c)
+x64_after_one = bool(jax.config.jax_enable_x64)
+both = fitting.fit_contours([c, c + [1.0, 0.0]])
+pose = fitting.initial_pose(c)
+print(json.dumps({"x64": [x64_after_one, bool(jax.config.jax_enable_x64)],
+                  "one": host_vector(one.params).tolist(), "steps": one.steps,
+                  "both": [host_vector(r.params).tolist() for r in both],
+                  "pose": host_vector(pose).tolist()}))
+"""
+
+
+def test_fits_run_in_float64_without_switching_the_process(tmp_path):
+    """A process that imports jtongue and fitting without ``jtongue.configure()`` keeps its
+    float32 default (``jax_enable_x64`` stays False) and gets the fits of a float64 process."""
+    import json
+    import subprocess
+    import sys
+
+    from jtongue.model import host_vector
+
+    truth = jtongue.ShapeParams.default().replace(a2=0.9, l2=23.0)
+    c = _contour(truth) + np.random.default_rng(1).normal(0.0, 0.3, (1, 2))
+    path = tmp_path / "c.csv"
+    np.savetxt(path, c, delimiter=",", fmt="%.17g")
+    c = np.loadtxt(path, delimiter=",")
+    proc = subprocess.run([sys.executable, "-c", _WITHOUT_X64, str(path)], capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    got = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert got["x64"] == [False, False]
+    one = fitting.fit_contour(c)  # this process runs in float64 (tests' conftest)
+    assert got["steps"] == one.steps
+    np.testing.assert_allclose(got["one"], host_vector(one.params), rtol=1e-12, atol=0)
+    for g, r in zip(got["both"], fitting.fit_contours([c, c + [1.0, 0.0]]), strict=True):
+        np.testing.assert_allclose(g, host_vector(r.params), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(got["pose"], host_vector(fitting.initial_pose(c)), rtol=1e-12,
+                               atol=0)
+
+
+def test_the_stage_rule_picks_restarts_and_tip_retries():
+    """The policy's rule (fitting._policy) on made-up results: a bad first fit is restarted
+    from the other pose; with tip="auto" a sparse contour read as reaching the tip is also
+    tried without it, beside the restart in a batch and after it for one contour; a retry
+    the restart made unnecessary is dropped; the retry's result is read again as the contour
+    reads (HELD) and kept only when it is clearly better."""
+    from fitting._contour import prepare_contour
+    from fitting._policy import STAGES, Stage, Track
+    from fitting._problem import tip_is_visible
+    from fitting._settings import SPARSE_SPACING_MM
+
+    truth = jtongue.ShapeParams.default()
+    sparse = prepare_contour(_contour(truth, step=12))
+    assert sparse.arc_length / (len(sparse.points) - 1) > SPARSE_SPACING_MM
+    assert tip_is_visible(sparse)
+    a, b = truth, truth.replace(x0=float(truth.x0) + 5.0)
+
+    def result(rms, converged=True, start=a, noise=0.1):
+        return fitting.FitResult(
+            params=start, rms_mm=rms, max_mm=rms, target_to_model_mm=np.zeros(0),
+            model_to_target_mm=np.zeros(0), converged=converged, result=0, message="",
+            steps=1, seconds=0.0, free=DEFAULT_FREE, singular_values=np.zeros(0), std={},
+            model_contour_mm=np.zeros((0, 2)), initial_params=start, noise_mm=noise)
+
+    assert [st for st in Stage] == sorted(STAGES)
+    for together in (True, False):
+        t = Track(sparse, "auto", None)
+        t.candidates = [(b, a), (b, a)]
+        pose, alt = t.start(Stage.FIRST)
+        assert pose is a and alt is b and t.mode(Stage.FIRST) == "visible"
+        assert t.mode(Stage.RETRY) == "missing"
+        t.record(Stage.FIRST, result(1.0, start=a))
+        nxt = t.next({Stage.FIRST}, together)
+        # a sparse contour read as reaching the tip always wants the retry
+        assert nxt == ([Stage.RESTART, Stage.RETRY] if together else [Stage.RESTART])
+        pose, alt = t.start(Stage.RESTART)
+        assert pose is b and alt is None
+        t.record(Stage.RESTART, result(0.1, start=b))
+        assert t.results[0].rms_mm == 0.1 and t.results[0].starts == 2
+        if together:
+            t.record(Stage.RETRY, result(0.5, start=a))
+            assert t.next({Stage.RESTART, Stage.RETRY}, together) == [Stage.RETRY_RESTART]
+        else:
+            assert t.next({Stage.RESTART}, together) == [Stage.RETRY]
+            t.record(Stage.RETRY, result(0.5, start=a))
+            assert t.next({Stage.RETRY}, together) == [Stage.RETRY_RESTART]
+        t.record(Stage.RETRY_RESTART, result(0.06, start=b))
+        assert t.next({Stage.RETRY_RESTART}, together) == [Stage.HELD]
+        pose, alt = t.start(Stage.HELD)
+        assert pose is t.results[1].params and alt is None
+        t.record(Stage.HELD, result(0.09))
+        final = t.result()  # 0.06 * 1.25 < 0.09: the other tip hypothesis is kept
+        assert final.rms_mm == 0.06 and final.starts == 5
+    # the fixed tip hypothesis: no retry; a converged fit at the noise: no restart either
+    t = Track(sparse, "visible", None)
+    t.candidates[0] = (b, a)
+    t.record(Stage.FIRST, result(0.1, noise=0.1))
+    assert t.next({Stage.FIRST}, True) == []
+    # with init given there is one pose and no restart
+    t = Track(sparse, "missing", a)
+    pose, alt = t.start(Stage.FIRST)
+    assert pose is a and alt is None
+    t.record(Stage.FIRST, result(1.0, converged=False))
+    assert t.next({Stage.FIRST}, True) == []

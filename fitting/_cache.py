@@ -1,0 +1,145 @@
+"""Compiled fit programs: traced once, exported with :mod:`jax.export`, compiled per process.
+
+Tracing optimistix's solver in Python costs seconds; the traced program is serialized next to
+the persistent compilation cache (``fit_programs/``), so a fresh process only deserializes it
+and takes the compiled code from the persistent cache.  Programs are keyed by their kind, the
+static spec, the solver, the step limit, the inputs' shapes and dtypes, their shardings and
+the x64 mode; exported files also by a digest of the sources they are traced from.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+from types import ModuleType
+
+import jax
+
+from . import _outline, _problem, _programs, _settings
+from ._problem import _Problem, _Spec
+from ._programs import OUTPUT_TREEDEF, SolveOutput, _solve, _solve_batch, _solve_queue
+
+#: Compile options of the fit programs: XLA's defaults.  Its cheapest backend settings
+#: (``xla_backend_optimization_level=0``) compiled them only ~15 % faster and made every fit
+#: about 1.5x slower (benchmarks/bench_fit.py, jax 0.10.2).
+COMPILER_OPTIONS: dict = {}
+_compiled: dict = {}
+_PROGRAMS = {"one": _solve, "batch": _solve_batch, "queue": _solve_queue}
+
+
+def _traced_sources() -> list[Path]:
+    """The source files a fit program is traced from: the fitting modules of its residuals and
+    solvers, and the modules of :mod:`jtongue.model` (parameters, skeleton, topology, field)."""
+    import jtongue.model
+
+    here: list[ModuleType] = [_settings, _problem, _outline, _programs]
+    files = [Path(m.__file__) for m in here if m.__file__ is not None]
+    # the solvers' module without importing it (it imports optimistix)
+    spec = importlib.util.find_spec(f"{__package__}._solvers")
+    if spec is not None and spec.origin is not None:
+        files.append(Path(spec.origin))
+    files += sorted(Path(jtongue.model.__file__).parent.glob("*.py"))
+    return files
+
+
+def _source_digest() -> str:
+    """Digest of the code a fit program is traced from (invalidates exported programs)."""
+    import hashlib
+
+    h = hashlib.sha256(jax.__version__.encode())
+    # optimistix's version, without importing it (a compiled program does not need it)
+    spec = importlib.util.find_spec("optimistix")
+    if spec is not None and spec.origin is not None:
+        h.update(Path(spec.origin).read_bytes())
+    for f in _traced_sources():
+        h.update(f.read_bytes())
+    return h.hexdigest()[:20]
+
+
+def _export_path(key) -> Path | None:
+    import hashlib
+
+    from jtongue._config import cache_dir
+
+    folder = cache_dir() / "fit_programs"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    digest = hashlib.sha256((repr(key) + _source_digest()).encode()).hexdigest()[:32]
+    return folder / f"{digest}.jaxexport"
+
+
+def _export(flat, leaves):
+    """``jax.export`` the program, allowing the LAPACK custom calls of the linear solves.
+
+    Exports are only read back by the same jax build on the same machine (the file name holds a
+    digest of the versions and the sources), so the custom calls' lack of a cross-version
+    compatibility guarantee does not matter here.
+    """
+    import re
+
+    checks: list = []
+    for _ in range(8):
+        try:
+            return jax.export.export(jax.jit(flat), disabled_checks=checks)(*leaves)
+        except ValueError as exc:
+            names = set(re.findall(r"custom_call @(\w+)", str(exc)))
+            new = [jax.export.DisabledSafetyCheck.custom_call(n) for n in sorted(names)]
+            if not new:
+                raise
+            checks += new
+    raise RuntimeError("could not export the fit program")  # pragma: no cover
+
+
+def _compile_program(kind: str, spec: _Spec, prob, solver_name: str, max_steps: int | None,
+                     key):
+    """Compile the fit program, from a serialized export when one exists."""
+    leaves, treedef = jax.tree_util.tree_flatten(prob)
+    fn = _PROGRAMS[kind]
+
+    def flat(*xs):
+        out = fn(spec, jax.tree_util.tree_unflatten(treedef, xs), solver_name, max_steps)
+        # the leaves only: an export keeps no custom pytree types
+        return tuple(jax.tree_util.tree_leaves(out))
+
+    path = _export_path(key)
+    exported = None
+    if path is not None and path.exists():
+        try:
+            exported = jax.export.deserialize(bytearray(path.read_bytes()))
+        except Exception:  # a stale or unreadable file, or no flatbuffers: trace again
+            exported = None
+    if exported is None:
+        exported = _export(flat, leaves)
+        if path is not None:
+            try:
+                from jtongue._io import write_bytes_atomic
+
+                write_bytes_atomic(path, bytes(exported.serialize()))
+            except (OSError, ValueError, ImportError):  # no flatbuffers: trace every process
+                pass
+    lowered = jax.jit(exported.call).lower(*leaves)
+    try:
+        exe = lowered.compile(COMPILER_OPTIONS)
+    except Exception:  # pragma: no cover - an XLA build without these options
+        exe = lowered.compile()
+    return lambda p: jax.tree_util.tree_unflatten(OUTPUT_TREEDEF,
+                                                  exe(*jax.tree_util.tree_leaves(p)))
+
+
+def run(kind: str, spec: _Spec, prob: _Problem | tuple, solver_name: str,
+        max_steps: int | None) -> SolveOutput:
+    """Run the fit program ``kind`` (``"one"``, ``"batch"`` or ``"queue"``, see
+    :mod:`._programs`) on ``prob``, compiled once per key (asynchronous: the outputs are
+    JAX arrays still being computed)."""
+    leaves = jax.tree_util.tree_leaves(prob)
+    shapes = tuple((x.shape, str(x.dtype)) for x in leaves)
+    shardings = tuple(str(getattr(x, "sharding", None)) for x in leaves)
+    # NumPy float64 inputs run as float32 without x64: the mode is part of the program
+    key = (kind, spec, solver_name, max_steps, shapes, shardings, bool(jax.enable_x64.value))
+    exe = _compiled.get(key)
+    if exe is None:
+        exe = _compile_program(kind, spec, prob, solver_name, max_steps, key)
+        _compiled[key] = exe
+    return exe(prob)
