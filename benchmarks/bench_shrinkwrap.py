@@ -34,7 +34,7 @@ from scipy.spatial import cKDTree
 
 import jtongue
 from jtongue._io import write_text_atomic
-from jtongue.tessellate._mesh import _eval_grad
+from jtongue.tessellate._kernels import eval_field_and_gradient as _eval_grad
 
 REFERENCE_SPACING_MM = 0.25
 MC_SPACINGS_MM = (4.0, 3.0, 2.0, 1.5, 1.0, 0.7, 0.5)

@@ -1,8 +1,12 @@
+import ast
+from pathlib import Path
+
 import numpy as np
 import pytest
 import trimesh
 
 import jtongue
+from jtongue.animation import mesh_section
 from jtongue.tessellate import MAX_GRID_NODES
 
 
@@ -61,10 +65,12 @@ def test_default_tongue_sits_inside_the_default_palate(default_mesh):
     assert bool(np.all(np.asarray(pal.contains(default_mesh.vertices))))
 
 
-def test_volume_and_area_agree_with_trimesh(default_mesh):
-    t = default_mesh.to_trimesh()
-    assert abs(t.volume - default_mesh.volume) < 1e-6 * t.volume
-    assert abs(t.area - default_mesh.area) < 1e-6 * t.area
+def test_volume_kept_from_the_orientation_test_is_trimeshs_volume(default_mesh):
+    # tessellate keeps the signed volume its orientation test computed; a fresh Mesh of the
+    # same arrays asks trimesh
+    fresh = jtongue.Mesh(default_mesh.vertices, default_mesh.faces)
+    assert default_mesh.volume == pytest.approx(fresh.volume, rel=1e-12)
+    assert fresh.volume == pytest.approx(default_mesh.to_trimesh().volume, rel=1e-12)
 
 
 @pytest.mark.parametrize("suffix", [".obj", ".ply", ".stl", ".glb"])
@@ -93,3 +99,87 @@ def test_asymmetric_and_thin_tongues_mesh_cleanly():
     p = jtongue.ShapeParams.default().replace(c4=0.5, c5=-0.4, z0=2.0, V0=0.16, a2=1.0)
     m = jtongue.tessellate(p, spacing_mm=1.0)
     assert m.is_watertight and m.euler_number == 2 and m.n_components == 1
+
+
+# ---------------------------------------------------------------------- Mesh on small meshes
+def _sphere(radius=10.0, subdivisions=2):
+    s = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius)
+    return np.asarray(s.vertices), np.asarray(s.faces)
+
+
+def test_properties_of_open_flipped_and_two_piece_meshes():
+    V, F = _sphere()
+    closed = jtongue.Mesh(V, F)
+    assert closed.is_watertight and closed.euler_number == 2 and closed.n_components == 1
+    assert len(closed.edges_unique) == 3 * len(F) // 2
+    assert np.all(closed.edges_unique[:, 0] < closed.edges_unique[:, 1])
+    # a hole: one boundary loop, V - E + F = 1
+    opened = jtongue.Mesh(V, F[1:])
+    assert not opened.is_watertight and opened.euler_number == 1
+    # every edge still shared by two faces, but one face turned against its neighbours
+    flipped = jtongue.Mesh(V, np.vstack([F[:1, ::-1], F[1:]]))
+    assert not flipped.is_watertight and flipped.euler_number == 2
+    # two spheres and a vertex no face uses: the stray vertex is neither a component nor
+    # in the bounds
+    stray = np.array([[500.0, 0.0, 0.0]])
+    two = jtongue.Mesh(np.vstack([V, V + [100.0, 0.0, 0.0], stray]),
+                       np.vstack([F, F + len(V)]))
+    assert two.is_watertight and two.n_components == 2 and two.euler_number == 4
+    np.testing.assert_array_equal(two.bounds, [V.min(axis=0), V.max(axis=0) + [100.0, 0, 0]])
+    assert two.volume == pytest.approx(2 * closed.volume, rel=1e-12)
+    np.testing.assert_array_equal(two.vertex_normals[-1], 0.0)
+
+
+def test_vertex_normals_are_area_weighted_and_vertices_untouched():
+    V, F = _sphere(subdivisions=1)
+    V = V * [1.0, 0.6, 0.3]  # an ellipsoid: faces of different size and shape
+    V[0] += [0.0, 0.0, 0.8]
+    m = jtongue.Mesh(V, F)
+    cross = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    want = np.zeros_like(V)
+    for k in range(3):
+        np.add.at(want, F[:, k], cross)
+    want /= np.linalg.norm(want, axis=1, keepdims=True)
+    np.testing.assert_allclose(m.vertex_normals, want, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(m.face_normals,
+                               cross / np.linalg.norm(cross, axis=1, keepdims=True),
+                               rtol=0, atol=1e-14)
+    assert m.area == pytest.approx(0.5 * np.linalg.norm(cross, axis=1).sum(), rel=1e-14)
+    # duplicated vertices are not merged (trimesh's processing is off): the seam stays open
+    Vd = np.vstack([V, V[:1]])
+    Fd = F.copy()
+    Fd[Fd == 0] = np.where(np.arange(np.sum(Fd == 0)) % 2 == 0, 0, len(V))
+    seam = jtongue.Mesh(Vd, Fd)
+    assert len(seam.vertices) == len(V) + 1 and not seam.is_watertight
+    np.testing.assert_array_equal(seam.vertices, Vd)
+
+
+def test_section_through_vertices_on_the_plane_is_one_clean_loop():
+    # an icosphere has vertices exactly on z = 0: each must appear once in the loop
+    r = 10.0
+    V, F = _sphere(radius=r, subdivisions=3)
+    assert np.sum(V[:, 2] == 0.0) > 0
+    loops = mesh_section(jtongue.Mesh(V, F))
+    assert len(loops) == 1
+    loop = loops[0]
+    assert loop.shape[1] == 2
+    assert np.linalg.norm(np.diff(np.vstack([loop, loop[:1]]), axis=0), axis=1).min() > 1e-6
+    radius = np.linalg.norm(loop, axis=1)
+    assert radius.max() <= r * (1 + 1e-9) and radius.min() > 0.98 * r
+    x, y = loop[:, 0], loop[:, 1]
+    area = 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    assert area == pytest.approx(np.pi * r * r, rel=0.01)
+    assert mesh_section(jtongue.Mesh(V, F), z=2 * r) == []
+
+
+def test_tessellate_modules_import_each_other_in_one_direction():
+    """Sibling imports of jtongue/tessellate, at any depth (also inside functions), form no
+    cycle: each module uses only modules above it in this order."""
+    order = ["_mesh", "_kernels", "_marching", "_shrinkwrap", "_tessellate"]
+    folder = Path(jtongue.__file__).parent / "tessellate"
+    assert sorted(p.stem for p in folder.glob("_*.py") if p.stem != "__init__") == sorted(order)
+    for i, name in enumerate(order):
+        tree = ast.parse((folder / f"{name}.py").read_text())
+        used = {node.module for node in ast.walk(tree)
+                if isinstance(node, ast.ImportFrom) and node.level == 1}
+        assert used <= set(order[:i]), (name, used)

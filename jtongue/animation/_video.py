@@ -170,46 +170,22 @@ class GouraudTriangles(Artist):
 def mesh_section(mesh: Mesh, z: float = 0.0) -> list[np.ndarray]:
     """Closed polylines (x, y in mm) where the plane ``z`` cuts a closed mesh.
 
-    Every crossing triangle joins the crossing points of its two crossing edges; on a
-    watertight mesh each crossing edge belongs to two such triangles, so the links chain
-    into loops.  Vertices with ``z >= plane`` count as above it, so no point is ambiguous.
+    The cut is trimesh's plane section (:meth:`trimesh.Trimesh.section`; a vertex within its
+    merge tolerance of the plane counts as on it), its segments chained into loops; each loop
+    is returned once around, without repeating its first point, and loops of fewer than three
+    points are dropped.
     """
-    v, f = mesh.vertices, mesh.faces
-    above = v[:, 2] >= z
-    s = above[f]
-    fc = f[s.any(axis=1) & ~s.all(axis=1)]
-    if len(fc) == 0:
+    path = mesh.to_trimesh().section(plane_origin=[0.0, 0.0, float(z)],
+                                     plane_normal=[0.0, 0.0, 1.0])
+    if path is None:
         return []
-    edges = np.stack([fc[:, [0, 1]], fc[:, [1, 2]], fc[:, [2, 0]]], axis=1)  # (C, 3, 2)
-    crossing = above[edges[..., 0]] != above[edges[..., 1]]
-    es = np.sort(edges, axis=2)
-    key = es[..., 0].astype(np.int64) * len(v) + es[..., 1]
-    links = key[crossing].reshape(-1, 2)
-    nodes, inv = np.unique(links, return_inverse=True)
-    inv = inv.reshape(-1, 2)
-    a, b = nodes // len(v), nodes % len(v)
-    t = (z - v[a, 2]) / (v[b, 2] - v[a, 2])
-    pts = v[a, :2] + t[:, None] * (v[b, :2] - v[a, :2])
-    neighbours: list[list[int]] = [[] for _ in range(len(nodes))]
-    for i, j in inv:
-        neighbours[i].append(int(j))
-        neighbours[j].append(int(i))
-    seen = np.zeros(len(nodes), dtype=bool)
     loops = []
-    for start in range(len(nodes)):
-        if seen[start]:
-            continue
-        loop, prev, cur = [start], -1, start
-        seen[start] = True
-        while True:
-            nxt = next((n for n in neighbours[cur] if n != prev and not seen[n]), None)
-            if nxt is None:
-                break
-            seen[nxt] = True
-            loop.append(nxt)
-            prev, cur = cur, nxt
-        if len(loop) >= 3:
-            loops.append(pts[loop])
+    for loop in path.discrete:
+        pts = np.asarray(loop)[:, :2]
+        if len(pts) > 1 and np.array_equal(pts[0], pts[-1]):
+            pts = pts[:-1]  # trimesh closes a loop by repeating its start; the caller closes it
+        if len(pts) >= 3:
+            loops.append(pts)
     return loops
 
 

@@ -14,7 +14,8 @@ projects it onto the surface and bisects *both* triangles that share the edge, s
 stays a closed, consistently oriented 2-manifold at every stage.  The final level is ``V0``
 itself, where the vertices are converged to ``|f - V0| / |grad f| <= 1e-7`` mm.
 
-Beyond the paper (``docs/tessellation.md`` gives the reasons and the measurements):
+Beyond the paper (``docs/tessellation.md`` sums it up; the measurements and the reasons are in
+``benchmarks/RESULTS.md``, Tessellation):
 
 * splits are chosen array-wise, an independent set per pass: a triangle asks for its worst
   edge, or for its longest when the angle opposite the worst is below 30 deg (Rivara's
@@ -50,7 +51,9 @@ import numpy as np
 
 from .._errors import InputError
 from ..model import DEFAULT_TOPOLOGY, ShapeParams, skeleton
-from ._mesh import Mesh, _eval_grad
+from ._kernels import eval_field_and_gradient
+from ._marching import marching_cubes
+from ._mesh import Mesh
 
 #: Default largest angle between the surface normals at the two ends of an edge, rad (20 deg).
 DEFAULT_ALPHA = math.radians(20.0)
@@ -94,14 +97,14 @@ _TIDY_ROUNDS = 4
 
 @dataclass(frozen=True)
 class _Field:
-    """The field of one skeleton, in float64 through the bucket-padded kernel of
-    :mod:`jtongue.tessellate` (so marching cubes and shrink-wrap share compiled shapes)."""
+    """The field of one skeleton, in float64 through the bucket-padded kernel that marching
+    cubes' Newton refinement uses too (so the two tessellators share compiled shapes)."""
 
     P: np.ndarray
     rho: float
 
     def eval(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return _eval_grad(self.P, self.rho, pts)
+        return eval_field_and_gradient(self.P, self.rho, pts)
 
 
 @dataclass(frozen=True)
@@ -883,9 +886,7 @@ def _refine_seed(run: _Run, seed: Mesh, V0: float, crit: Criteria) -> None:
 
 
 def _reference(params: ShapeParams, spacing: float) -> tuple[Mesh, dict[str, int]]:
-    from ._mesh import tessellate
-
-    ref = tessellate(params, spacing_mm=spacing)
+    ref = marching_cubes(params, spacing_mm=spacing)
     return ref, {"euler_number": ref.euler_number, "n_components": ref.n_components,
                  "spacing_mm": spacing}
 
