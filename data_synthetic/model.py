@@ -7,29 +7,24 @@ outlines in :mod:`data_synthetic.outlines` are drawn independently of the model.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 import jtongue
 from jtongue import InputError
-from jtongue.model import FIELDS, ShapeParams
+from jtongue.model import FIELD_INFO, FIELDS, ShapeParams
 
 #: Half-width of the uniform perturbation of each field around the base parameters, in the
-#: field's unit (mm or rad; rho and V0 are relative, see :data:`RELATIVE_FIELDS`).  The ranges
-#: move the tip by a few mm, change each median length by 15-20 % and each median angle by about
-#: 10 degrees: a spread comparable with the differences between vowels, not with deformities.
-PERTURBATION: dict[str, float] = {
-    "x0": 4.0, "y0": 3.0,
-    "l1": 3.0, "l2": 4.0, "l3": 4.5,
-    "l4": 2.0, "l5": 2.0, "l6": 2.0, "l7": 2.0, "l8": 2.0, "l9": 2.0,
-    "a1": math.radians(10.0), "a2": math.radians(10.0), "a3": math.radians(10.0),
-    "c4": 0.12, "c5": 0.12, "c6": 0.12, "c7": 0.12, "c8": 0.12, "c9": 0.12,
-    "rho": 0.08, "V0": 0.06,
-}  # fmt: skip
+#: field's unit (mm or rad; rho and V0 are relative, see :data:`RELATIVE_FIELDS`): the
+#: ``perturbation`` column of :data:`jtongue.model.FIELD_INFO` (``z0`` is not perturbed).  The
+#: ranges move the tip by a few mm, change each median length by 15-20 % and each median angle
+#: by about 10 degrees: a spread comparable with the differences between vowels, not with
+#: deformities.
+PERTURBATION: dict[str, float] = {f.name: f.perturbation for f in FIELD_INFO.values()
+                                  if f.perturbation is not None}
 
 #: Fields perturbed multiplicatively: ``value * (1 + u)``, ``u`` uniform in +-PERTURBATION.
-RELATIVE_FIELDS: tuple[str, ...] = ("rho", "V0")
+RELATIVE_FIELDS: tuple[str, ...] = tuple(f.name for f in FIELD_INFO.values()
+                                         if f.perturbation is not None and f.multiplicative)
 
 #: Share of the per-side lateral perturbation that is common to both sides: tongues are close
 #: to mirror-symmetric, so the left and right lengths/angles move mostly together.

@@ -21,7 +21,7 @@ from jtongue.animation import (
     probe_video,
 )
 from jtongue.cli import main
-from jtongue.coarticulation import Tracks, coarticulate
+from jtongue.coarticulation import AUS, Tracks, coarticulate
 from jtongue.model import skeleton
 from jtongue.speech import Timeline
 
@@ -81,6 +81,18 @@ def test_frames_at_the_tracks_rate_take_the_model_values_unchanged(tracks, anim)
     still = ~anim.pass1.changed
     assert still.any() and not still.all()
     np.testing.assert_array_equal(anim.params[still], tracks.params[still])
+    np.testing.assert_array_equal(anim.au_matrix, tracks.au_matrix)  # the lips as modelled
+
+
+def test_animation_aus_are_views_of_its_matrix_at_the_frame_times(tracks, frames):
+    a = animate(tracks, fps=24.0)  # resampled: the AUs are interpolated once, linearly
+    np.testing.assert_array_equal(a.au_matrix, tracks.au_matrix_at(a.times))
+    for i, au in enumerate(AUS):
+        np.testing.assert_array_equal(a.aus[au], a.au_matrix[:, i])
+    np.testing.assert_array_equal(a.to_tracks().au_matrix, a.au_matrix)
+    for f in frames[::7]:
+        row = tracks.au_matrix[f.index]
+        assert f.aus == {au: float(row[i]) for i, au in enumerate(AUS)}
 
 
 def test_skeleton_at_keyframe_times_equals_the_coarticulated_targets(tracks, anim):

@@ -17,6 +17,8 @@ from jtongue.coarticulation import (
     CoarticulationConfig,
     TongueTargets,
     Tracks,
+    au_dict,
+    au_row,
     coarticulate,
     cohen_massaro_plan,
     contact_point,
@@ -265,15 +267,30 @@ def test_doubling_the_rate_lowers_peak_displacement_and_keeps_curvature_at_targe
     assert np.abs(curv2 / curv1 - 1).max() < 0.05
 
 
+def test_shape_measures_see_the_bends_of_the_skeleton_and_the_surface():
+    p = ShapeParams.default()
+    np.testing.assert_allclose(measures.turning_angles(p), [[float(p.a2), float(p.a3)]],
+                               rtol=1e-9)
+    flat = p.replace(a1=0.0, a2=0.0, a3=0.0)
+    np.testing.assert_allclose(measures.turning_angles(flat), [[0.0, 0.0]], atol=1e-12)
+    bent = p.replace(a2=float(p.a2) + 0.2, a3=float(p.a3) + 0.2)
+    assert measures.dorsum_bulge(flat)[0] < measures.dorsum_bulge(p)[0]
+    assert measures.dorsum_bulge(p)[0] < measures.dorsum_bulge(bent)[0]
+
+
 def test_loudness_accentuates_curvature_at_targets():
     tl = timeline("PAU:0.4 IY1:0.4 T:0.2 AA1:0.4 PAU:0.4")
     normal = coarticulate(tl, loudness=1.0)
     loud = coarticulate(tl, loudness=1.5)
     for kn, kl in zip(normal.keyframes, loud.keyframes, strict=True):
         if kn.phoneme in ("IY", "AA", "T"):
-            assert np.all(np.abs(measures.curvature(kl.params)) >
-                          np.abs(measures.curvature(kn.params)))
+            # measured on the shape: the skeleton's bends at vl1 and vl2 ...
+            bend_n, bend_l = measures.turning_angles(kn.params), measures.turning_angles(kl.params)
+            assert np.all(np.abs(bend_l) > 1.05 * np.abs(bend_n)), kn.phoneme
             assert kl.aus[26] >= kn.aus[26]
+        if kn.phoneme in ("IY", "AA"):
+            # ... and the surface: the dorsum bulges further from its end-to-end chord
+            assert measures.dorsum_bulge(kl.params)[0] > 1.05 * measures.dorsum_bulge(kn.params)[0]
 
 
 def test_accented_vowel_opens_the_jaw_and_lowers_the_tongue():
@@ -320,6 +337,29 @@ def test_frame_count_is_duration_times_fps():
         frame_times(1.0, 0)
 
 
+def test_au_values_are_one_matrix_with_per_au_and_per_frame_views():
+    tracks = coarticulate(timeline("PAU:0.2 UW1:0.3 M:0.1 IY1:0.3 PAU:0.2"), fps=30)
+    m = tracks.au_matrix
+    assert m.shape == (tracks.n_frames, len(AUS))
+    for i, a in enumerate(AUS):
+        assert np.shares_memory(tracks.aus[a], m)
+        np.testing.assert_array_equal(tracks.aus[a], m[:, i])
+    with pytest.raises(TypeError):
+        tracks.aus[10] = m[:, 0]  # a read-only view
+    # one interpolation, linear between frames, the frames themselves at frame times
+    np.testing.assert_array_equal(tracks.au_matrix_at(tracks.times), m)
+    mid = 0.5 * (tracks.times[7] + tracks.times[8])
+    np.testing.assert_allclose(tracks.au_matrix_at(mid)[0], 0.5 * (m[7] + m[8]), rtol=1e-12)
+    np.testing.assert_array_equal(tracks.au_matrix_at([-1.0, 99.0]), m[[0, -1]])
+    for k in tracks.keyframes:
+        assert list(k.aus) == list(AUS) and k.aus == au_dict(k.au_values)
+        np.testing.assert_array_equal(au_row(k.aus), k.au_values)
+        np.testing.assert_array_equal(au_row(k.au_targets), k.au_target_values)
+    assert au_dict(au_row({26: 0.4})) == {a: 0.4 if a == 26 else 0.0 for a in AUS}
+    with pytest.raises(ValueError, match="unknown Action Unit"):
+        au_row({11: 0.5})
+
+
 def test_tracks_round_trip_through_json_and_csv(tmp_path):
     tracks = coarticulate(from_text("popcorn", backend="cmudict").timeline, fps=30)
     tracks.to_json(tmp_path / "t.json")
@@ -328,6 +368,8 @@ def test_tracks_round_trip_through_json_and_csv(tmp_path):
     np.testing.assert_allclose(again.au_matrix, tracks.au_matrix)
     assert [k.phoneme for k in again.keyframes] == [k.phoneme for k in tracks.keyframes]
     assert again.keyframes[1].tongue_target is None  # /p/
+    assert [k.aus for k in again.keyframes] == [k.aus for k in tracks.keyframes]
+    assert [k.au_targets for k in again.keyframes] == [k.au_targets for k in tracks.keyframes]
     rows = tracks.to_csv(tmp_path / "t.csv").splitlines()
     assert rows[0].split(",")[:4] == ["time", "x0", "y0", "z0"] and rows[0].endswith("AU28")
     assert len(rows) == tracks.n_frames + 1

@@ -154,21 +154,18 @@ def test_avoid_penetration_brings_the_skeleton_inside(tool):
     assert tool.params.to_dict() == expected.to_dict()
 
 
-def test_penetration_button_is_disabled_without_the_module(monkeypatch):
-    from jtongue.edit import _tool
-
-    monkeypatch.setattr(_tool, "_penetration_function",
-                        lambda: (None, "penetration avoidance is not available (test)"))
+def test_avoid_penetration_reports_a_root_outside_the_palate_and_keeps_the_shape():
+    # Pass 1 never moves the root vl3, so a root above the dome's rim cannot be corrected.
     tool = ShapeTool(headless=True)
-    assert not tool.editor.penetration_available
-    assert tool.buttons["avoid penetration"].label.get_text() == "penetration n/a"
-    assert "not available" in tool.message
-    tool.set("y0", 9.0)
+    tool.set("a1", 1.5)  # the chain swings up: the root leaves the palate sphere
+    assert tool.buttons["avoid penetration"].label.get_text() == "avoid penetration"
+    before = tool.params.to_dict()
     click(tool, tool.buttons["avoid penetration"].ax)
-    assert "not available" in tool.message
-    assert float(tool.params.y0) == 9.0
-    with pytest.raises(ValueError, match="not available"):
+    assert tool.message.startswith("error:") and "root vl3" in tool.message
+    assert tool.params.to_dict() == before
+    with pytest.raises(ValueError, match="outside the palate sphere"):
         tool.avoid_penetration()
+    assert tool.params.to_dict() == before
 
 
 def test_mesh_follows_the_shape_when_refreshed(tool):
@@ -252,3 +249,27 @@ def test_cli_edit_bad_params_file_exits_2(tmp_path, capsys):
                  "--png", str(tmp_path / "x.png")]) == 2
     assert "missing.json" in capsys.readouterr().err
     assert not (tmp_path / "x.png").exists()
+
+
+def _slider_rows() -> list[str]:
+    """The slider table of docs/shape_tool.md, rendered from SLIDERS (one row per kind and
+    unit)."""
+    groups: dict[tuple[str, str], list] = {}
+    for s in SLIDERS:
+        groups.setdefault((s.group, s.unit), []).append(s)
+    out = []
+    for (kind, unit), specs in groups.items():
+        names = " ".join(f"`{s.name}`" for s in specs)
+        ranges = [f"{s.to_display(s.lo):.4g} … {s.to_display(s.hi):.4g}" for s in specs]
+        shown = ranges[0] if len(set(ranges)) == 1 else ", ".join(ranges)
+        out.append(f"| {kind} | {names} | {shown} | {unit or '—'} |")
+    return out
+
+
+def test_the_slider_table_of_the_docs_is_the_sliders():
+    from pathlib import Path
+
+    text = (Path(__file__).parents[1] / "docs" / "shape_tool.md").read_text(encoding="utf-8")
+    rows = [line for line in text.splitlines()
+            if line.startswith("| ") and line.count("|") == 5 and "`" in line]
+    assert rows == _slider_rows()

@@ -1,3 +1,4 @@
+import dataclasses
 import json
 import math
 
@@ -106,3 +107,93 @@ def test_from_dict_builds_the_same_frozen_module_as_the_constructor():
     assert built.replace(l2=7.0).to_dict() == {**values, "l2": 7.0}
     with pytest.raises(ValueError, match="l2"):
         built.replace(l2=0.0)
+
+
+def test_field_info_is_the_one_table_the_field_lists_come_from():
+    from jtongue.model import (
+        DESCRIPTIONS,
+        FIELD_INFO,
+        GROUPS,
+        KINDS,
+        POSITIVE_FIELDS,
+        UNITS,
+        ShapeParams,
+    )
+
+    # the pytree leaves are the fields in FIELDS order (host_params relies on it)
+    assert tuple(f.name for f in dataclasses.fields(ShapeParams)) == FIELDS == tuple(FIELD_INFO)
+    assert all(name == info.name for name, info in FIELD_INFO.items())
+    assert POSITIVE_FIELDS == ("l1", "l2", "l3", "l4", "l5", "l6", "l7", "l8", "l9", "rho", "V0")
+    assert UNITS == {k: FIELD_INFO[k].unit for k in FIELDS}
+    assert DESCRIPTIONS == {k: FIELD_INFO[k].description for k in FIELDS}
+    assert ShapeParams.default().to_dict() == {k: FIELD_INFO[k].default for k in FIELDS}
+    for info in FIELD_INFO.values():
+        assert info.group in GROUPS and info.kind in KINDS, info.name
+        lo, hi = info.slider
+        assert lo < info.default * info.slider_scale < hi, info.name
+        assert lo > 0 or not info.positive, info.name  # no slider position is invalid
+        assert (info.slider_unit == "deg") == (info.unit == "rad"), info.name
+        assert info.perturbation is None or info.perturbation > 0, info.name
+        assert not info.multiplicative or info.perturbation is not None, info.name
+        assert info.fit_scale > 0 and info.prior_sigma > 0, info.name
+
+
+def test_segment_names_are_the_same_in_groups_and_descriptions():
+    # paper §3.1: l1 (tip->vl1) is the anterior segment, l2 (vl1->vl2) the middle one and
+    # l3 (vl2->vl3) the dorsal one; each segment's laterals and elevations sit at its back end.
+    from jtongue.model import FIELD_INFO
+
+    segments = {"anterior": ("l1", "l4", "l5", "c4", "c5"),
+                "middle": ("l2", "l6", "l7", "c6", "c7"),
+                "dorsal": ("l3", "l8", "l9", "c8", "c9")}
+    for segment, names in segments.items():
+        for name in names:
+            info = FIELD_INFO[name]
+            assert info.group == segment, name
+            assert info.description.split()[0] == segment, name
+    assert FIELD_INFO["a2"].group == "anterior" and FIELD_INFO["a3"].group == "middle"
+    for word in ("front", "back", "blade", "root median"):
+        assert not any(word in f.description for f in FIELD_INFO.values()), word
+
+
+def test_fit_columns_follow_the_solver_units():
+    # positions move in mm (scale 10, no prior); positive fields in log-units; angles in rad
+    from jtongue.model import FIELD_INFO
+
+    for info in FIELD_INFO.values():
+        if info.kind == "tip":
+            assert (info.fit_scale, info.prior_sigma) == (10.0, math.inf), info.name
+        elif info.positive:
+            assert (info.fit_scale, info.prior_sigma) == (0.3, 0.5), info.name
+        else:
+            assert info.unit == "rad" and (info.fit_scale, info.prior_sigma) == (0.3, 1.0)
+
+
+def _doc_row(info) -> str:
+    """One row of the field table in docs/model.md, rendered from FIELD_INFO."""
+    angle = info.unit == "rad"
+    default = f"{info.default:.4g}" + (f" ({math.degrees(info.default):.3g}°)" if angle else "")
+    lo, hi = info.slider
+    slider = f"{lo:g} … {hi:g} {info.slider_unit}".rstrip()
+    prior = "∞" if math.isinf(info.prior_sigma) else f"{info.prior_sigma:g}"
+    if info.perturbation is None:
+        synthetic = "—"
+    elif info.multiplicative:
+        synthetic = f"±{100 * info.perturbation:g} %"
+    elif angle:
+        synthetic = f"±{math.degrees(info.perturbation):.3g}°"
+    else:
+        synthetic = f"±{info.perturbation:g} {info.unit}"
+    return (f"| `{info.name}` | {info.unit} | {default} | {info.group} | {info.kind} | {slider} | "
+            f"{info.fit_scale:g} / {prior} | {synthetic} | {info.description} |")
+
+
+def test_the_field_table_of_the_docs_is_field_info():
+    from pathlib import Path
+
+    from jtongue.model import FIELD_INFO
+
+    text = (Path(__file__).parents[1] / "docs" / "model.md").read_text(encoding="utf-8")
+    rows = [line for line in text.splitlines() if line.startswith("| `")
+            and line.split("`")[1] in FIELD_INFO and line.count("|") == 10]
+    assert rows == [_doc_row(info) for info in FIELD_INFO.values()]

@@ -32,7 +32,7 @@ import shutil
 import tempfile
 import time
 from collections import deque
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -44,7 +44,7 @@ import numpy as np
 from .._errors import InputError, check_positive
 from .._io import write_bytes_atomic
 from .._padding import bucket
-from ..coarticulation import AUS, Tracks, coarticulate, frame_times
+from ..coarticulation import Tracks, au_columns, au_dict, coarticulate, frame_times
 from ..geometry import Palate, correct_skeleton, project_into
 from ..model import FIELDS, ShapeParams, skeleton
 from ..speech import Timeline
@@ -88,13 +88,6 @@ def interpolate_params(tracks: Tracks, times: Any) -> np.ndarray:
         return np.repeat(values, t.size, axis=0)
     spline = PchipInterpolator(knots, values, axis=0, extrapolate=False)
     return spline(np.clip(t, knots[0], knots[-1]))
-
-
-def _aus_at(tracks: Tracks, times: np.ndarray) -> np.ndarray:
-    """(N, 13) AU intensities at ``times``, linear between frames (AUS order)."""
-    if tracks.times.shape == times.shape and np.allclose(tracks.times, times, atol=1e-12):
-        return tracks.au_matrix.copy()
-    return np.column_stack([np.interp(times, tracks.times, tracks.aus[a]) for a in AUS])
 
 
 # ---------------------------------------------------------------------- step 2: pass 1
@@ -183,8 +176,9 @@ class Animation:
         Shape parameters of the coarticulation model at the frame times (before pass 1).
     params : (N, 23) array
         The same after penetration pass 1 (what is tessellated).
-    aus : (N, 13) array
-        AU intensities per frame, columns in :data:`jtongue.coarticulation.AUS` order.
+    au_matrix : (N, 13) array
+        AU intensities per frame, columns in :data:`jtongue.coarticulation.AUS` order;
+        :attr:`aus` is the same per AU.
     pass1 : Pass1
         Per-frame diagnostics of pass 1.
     palate : Palate
@@ -204,7 +198,7 @@ class Animation:
     times: np.ndarray
     coarticulated: np.ndarray
     params: np.ndarray
-    aus: np.ndarray
+    au_matrix: np.ndarray
     pass1: Pass1
     palate: Palate
     fps: float
@@ -221,6 +215,11 @@ class Animation:
     @property
     def timeline(self) -> Timeline:
         return self.tracks.timeline
+
+    @property
+    def aus(self) -> Mapping[int, np.ndarray]:
+        """``{AU: (N,) intensities}``: read-only column views of :attr:`au_matrix`."""
+        return au_columns(self.au_matrix)
 
     @property
     def duration(self) -> float:
@@ -268,7 +267,7 @@ class Animation:
         seg = int(self.segments[k])
         return AnimationFrame(
             index=k, time=float(self.times[k]), params=p, mesh=mesh,
-            aus={a: float(self.aus[k, i]) for i, a in enumerate(AUS)}, segment=seg,
+            aus=au_dict(self.au_matrix[k]), segment=seg,
             phoneme=self.timeline[seg].phoneme,
             pass1_moved=bool(self.pass1.changed[k]),
             projected_vertices=int(mesh.info.get("projected_vertices", 0)),
@@ -316,7 +315,7 @@ class Animation:
             "rest_volume_mm3": self.rest_volume_mm3,
         }
         return replace(self.tracks, times=self.times.copy(), params=self.params.copy(),
-                       aus={a: self.aus[:, i].copy() for i, a in enumerate(AUS)},
+                       au_matrix=self.au_matrix.copy(),
                        fps=float(self.fps), info=info)
 
 
@@ -372,7 +371,7 @@ def animate(source: Tracks | Timeline, *, fps: float | None = None, model: str =
     times = frame_times(tracks.duration, rate)
     same = tracks.times.shape == times.shape and np.allclose(tracks.times, times, atol=1e-12)
     coart = tracks.params.copy() if same else interpolate_params(tracks, times)
-    aus = _aus_at(tracks, times)
+    aus = tracks.au_matrix_at(times)
     corrected = pass1(coart, palate, margin=margin)
     rest = None
     if keep_volume or rest_volume_mm3 is not None:
@@ -387,7 +386,7 @@ def animate(source: Tracks | Timeline, *, fps: float | None = None, model: str =
             "pass1_moved_frames": int(corrected.changed.sum()),
             "pass1_failed_frames": int((~corrected.ok).sum())}
     return Animation(tracks=tracks, times=times, coarticulated=coart, params=corrected.params,
-                     aus=aus, pass1=corrected, palate=palate, fps=float(rate),
+                     au_matrix=aus, pass1=corrected, palate=palate, fps=float(rate),
                      spacing_mm=spacing, margin=margin, rest_volume_mm3=rest,
                      segments=segments, info=info)
 

@@ -40,6 +40,8 @@ import numpy as np
 
 from .._errors import InputError
 from .._io import write_text_atomic
+from ..coarticulation import AUS, CoarticulationConfig, Tracks, au_dict, coarticulate
+from ..speech import Timeline
 
 # ---------------------------------------------------------------------- lip geometry
 #: Lips meet this far below the upper incisal edge at rest, mm.
@@ -115,7 +117,7 @@ def lip_shape(aus: Mapping[int, float]) -> LipShape:
     AU 20 (stretcher) and AU 12 (corner puller) widen it.  Every coefficient is a display
     assumption.
     """
-    a = {k: _au(aus, k) for k in (10, 12, 16, 17, 18, 20, 22, 23, 24, 25, 26, 27, 28)}
+    a = {k: _au(aus, k) for k in AUS}
     rounding = min(1.0, a[18] + 0.5 * a[22])
     press = a[24]
     jaw = 18.0 * a[26] + 8.0 * a[27]
@@ -167,11 +169,6 @@ def lip_outline(shape: LipShape, n: int = 41) -> dict[str, np.ndarray]:
     opening = np.concatenate([np.column_stack([z, inner_up]),
                               np.column_stack([z, inner_low])[::-1]])
     return {"upper": upper, "lower": lower, "opening": opening}
-
-
-def _aus_at(tracks, t: float) -> dict[int, float]:
-    """AU intensities of ``tracks`` at time ``t`` (linear between frames)."""
-    return {au: float(np.interp(t, tracks.times, values)) for au, values in tracks.aus.items()}
 
 
 # ---------------------------------------------------------------------- Rhubarb shapes
@@ -349,9 +346,6 @@ def mouth_cues(source, *, extended_shapes: str = "GHX") -> list[MouthCue]:
         Consecutive cues covering 0 .. the utterance's duration, on a 10 ms grid, no two
         neighbours with the same shape; the first starts at 0.
     """
-    from ..coarticulation import Tracks, coarticulate
-    from ..speech import Timeline
-
     ext = _check_extended(extended_shapes)
     if isinstance(source, Timeline):
         source = coarticulate(source, fps=100.0)
@@ -369,7 +363,7 @@ def mouth_cues(source, *, extended_shapes: str = "GHX") -> list[MouthCue]:
                 lo, hi = max(a + r0, 0), min(a + r1, n)
                 if hi <= lo:
                     continue
-                aus = _aus_at(tracks, 0.5 * (lo + hi) / 100.0)
+                aus = au_dict(tracks.au_matrix_at(0.5 * (lo + hi) / 100.0)[0])
                 cs[lo:hi] = _nearest_shape(allowed, aus, seg.phoneme)
         previous_cs = b - a
     cs = _insert_tweens(_animate_pauses(cs))
@@ -575,9 +569,6 @@ def viseme_weights(source, times=None, *, crossfade_s: float = 0.06,
         Weights (N, 15) in :data:`VISEMES` order; each row sums to 1.  Inside a segment the
         weight of its viseme is 1; around a boundary it hands over with ``3u^2 - 2u^3``.
     """
-    from ..coarticulation import CoarticulationConfig, Tracks
-    from ..speech import Timeline
-
     if not (math.isfinite(crossfade_s) and crossfade_s >= 0):
         raise InputError(f"crossfade_s must be >= 0 s, got {crossfade_s}")
     fps = None

@@ -5,7 +5,9 @@
   Cohen-Massaro dominance blending (``model=``).
 * :func:`plan` -- the same as an object evaluable at any time (:class:`Plan`).
 * :class:`TongueTargets` / :class:`VowelSpace` -- one tongue target per phoneme.
-* :data:`AUS`, :func:`lip_target`, :func:`lip_clusters` -- the FACS lip model.
+* :data:`AUS`, :func:`lip_target`, :func:`lip_clusters` -- the FACS lip model.  AU values
+  are arrays in :data:`AUS` order (a (13,) row, an (N, 13) matrix); :func:`au_dict`,
+  :func:`au_columns` and :func:`au_row` convert to and from ``{AU: value}`` views.
 * :class:`CoarticulationConfig` -- every tunable number; all are proposal-grade assumptions.
 * :mod:`~jtongue.coarticulation` -- compression, curvature, displacement.
 """
@@ -27,6 +29,9 @@ from ._lips import (
     CLOSURES as CLOSURES,
     DIPHTHONG_LIPS as DIPHTHONG_LIPS,
     SHAPE_AUS as SHAPE_AUS,
+    au_columns as au_columns,
+    au_dict as au_dict,
+    au_row as au_row,
     lip_class as lip_class,
     lip_clusters as lip_clusters,
     lip_target as lip_target,
@@ -37,8 +42,10 @@ from ._measures import (
     compression as compression,
     curvature as curvature,
     displacement as displacement,
+    dorsum_bulge as dorsum_bulge,
     dorsum_height as dorsum_height,
     median_points as median_points,
+    turning_angles as turning_angles,
 )
 from ._models import (
     MODELS as MODELS,

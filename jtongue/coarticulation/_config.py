@@ -20,6 +20,8 @@ from types import MappingProxyType
 from typing import Any
 
 from .._errors import InputError
+from ..model import GROUPS
+from ._lips import AUS
 
 
 def _frozen(d: dict) -> Mapping:
@@ -99,8 +101,9 @@ class CoarticulationConfig:
         A tongue gesture starts this long before the hold of its target (or earlier, at the
         start of a run of segments without a tongue target: /be/).
     tongue_group_s : {group: s}
-        Movement time of each group of shape parameters (:data:`TONGUE_GROUPS`) other than the
-        median chain (laterals, elevations, charge, z0).
+        Movement time of each group of shape parameters (:data:`TONGUE_GROUPS`, the groups of
+        :data:`jtongue.model.FIELD_INFO`) other than the median chain (laterals, elevations,
+        charge, z0).
     tongue_point_s : (4,) s
         Movement time of each median point vl0..vl3 (tip to root): each median segment has its
         own velocity, so the points arrive one after the other, tip first when the times
@@ -230,8 +233,6 @@ class CoarticulationConfig:
     cm_closure_ramp_s: float = 0.04
 
     def __post_init__(self) -> None:
-        from ._lips import AUS
-
         for name in ("visual_lead_s", "rest_pause_s", "tongue_lead_s", "reference_rate",
                      "jaw_tongue_mm", "cm_closure_ramp_s", "tongue_undershoot_tau_s"):
             _check(name, getattr(self, name), lo=0.0,
@@ -249,11 +250,9 @@ class CoarticulationConfig:
                 raise InputError(f"CoarticulationConfig.{name} lacks AU(s) {missing}")
             for au, v in table.items():
                 _check(f"{name}[{au}]", v, lo=0.0, strict=True)
-        from ._tongue import TONGUE_GROUPS
-
         for name in ("tongue_group_s", "cm_tongue_theta_scale"):
             table = getattr(self, name)
-            missing = sorted(set(TONGUE_GROUPS) - set(table))
+            missing = sorted(set(GROUPS) - set(table))
             if missing:
                 raise InputError(f"CoarticulationConfig.{name} lacks group(s) {missing}")
             for g, v in table.items():

@@ -17,6 +17,10 @@ Deformability classes (how much a phoneme's lip shape yields to its neighbours):
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from types import MappingProxyType
+from typing import Any
+
 import numpy as np
 
 from .._errors import InputError
@@ -38,6 +42,30 @@ SHAPE_AUS: tuple[int, ...] = (12, 18, 20, 22)
 
 #: Column of each AU.
 AU_INDEX: dict[int, int] = {au: i for i, au in enumerate(AUS)}
+
+
+# AU values have one representation: arrays whose last axis holds the AUs in AUS order (a (13,)
+# row for one instant, an (N, 13) matrix for a track).  The {AU: value} forms below are views
+# of it for readers, built by these three functions only.
+def au_row(values: Mapping[int, float]) -> np.ndarray:
+    """(13,) intensities in :data:`AUS` order from ``{AU: value}`` (AUs left out are 0)."""
+    unknown = sorted(set(values) - set(AU_INDEX))
+    if unknown:
+        raise InputError(f"unknown Action Unit(s) {unknown}; modelled: {list(AUS)}")
+    out = np.zeros(len(AUS))
+    for au, v in values.items():
+        out[AU_INDEX[au]] = v
+    return out
+
+
+def au_dict(row: Any) -> dict[int, float]:
+    """``{AU: float}`` of one (13,) row in :data:`AUS` order."""
+    return {au: float(v) for au, v in zip(AUS, np.asarray(row), strict=True)}
+
+
+def au_columns(matrix: np.ndarray) -> Mapping[int, np.ndarray]:
+    """Read-only ``{AU: (N,) column}`` of an (N, 13) matrix; the columns are views of it."""
+    return MappingProxyType({au: matrix[:, i] for i, au in enumerate(AUS)})
 
 _T = {
     # vowels (spread 20/12, rounding 18/22, opening 25/26/27, lower lip 16)
@@ -109,10 +137,7 @@ def lip_target(phoneme: str, part: str = "") -> np.ndarray:
         phoneme = DIPHTHONG_LIPS[phoneme][1 if part == "glide" else 0]
     if phoneme not in _T:
         raise InputError(f"unknown phoneme {phoneme!r}")
-    out = np.zeros(len(AUS))
-    for au, v in _T[phoneme].items():
-        out[AU_INDEX[au]] = v
-    return out
+    return au_row(_T[phoneme])
 
 
 def specified_aus(phoneme: str) -> np.ndarray:

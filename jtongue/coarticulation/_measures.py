@@ -10,6 +10,13 @@ curvature
     divided by the mean length of the two edges that meet there:
     ``k1 = 2 a2 / (l1 + l2)`` at vl1 and ``k2 = 2 a3 / (l2 + l3)`` at vl2, in rad/mm.
     "Curvature at targets" is this pair evaluated at the key-frames.
+turning angles
+    The same bends measured on the geometry: the angle (rad) between successive median edges
+    of the skeleton points at vl1 and vl2, positive where the chain bends down (convex dorsum).
+dorsum bulge
+    The largest distance of the dorsal outline (:func:`jtongue.dorsal_outline`) from the chord
+    joining its two ends, divided by the chord's length: a curvature of the tongue *surface*
+    that does not depend on the tongue's size (0 for a flat outline).
 dorsum height
     The height (mm, y) of the highest point of the dorsal outline
     (:func:`jtongue.dorsal_outline`): a property of the tongue *surface*.  Skeleton points are
@@ -25,6 +32,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
+from ..geometry import dorsal_outline
 from ..model import ShapeParams, skeleton
 from ._tongue import IDX
 
@@ -44,8 +52,6 @@ def median_points(params) -> np.ndarray:
 
 def dorsum_height(params) -> np.ndarray:
     """(N,) height of the highest point of the dorsal outline (surface ``f = V0``), mm."""
-    from ..geometry import dorsal_outline
-
     return np.array([float(np.max(np.asarray(dorsal_outline(
         ShapeParams.from_vector(jnp.asarray(v))))[:, 1])) for v in _vectors(params)])
 
@@ -63,6 +69,26 @@ def curvature(params) -> np.ndarray:
     v = _vectors(params)
     l1, l2, l3 = v[:, IDX["l1"]], v[:, IDX["l2"]], v[:, IDX["l3"]]
     return np.column_stack([2 * v[:, IDX["a2"]] / (l1 + l2), 2 * v[:, IDX["a3"]] / (l2 + l3)])
+
+
+def turning_angles(params) -> np.ndarray:
+    """(N, 2) bend of the median chain at vl1 and vl2 measured on the skeleton points, rad."""
+    edges = np.diff(median_points(params), axis=-2)
+    direction = np.arctan2(edges[..., 1], -edges[..., 0])  # from -x, up positive
+    bend = direction[..., :-1] - direction[..., 1:]
+    return (bend + np.pi) % (2 * np.pi) - np.pi
+
+
+def dorsum_bulge(params) -> np.ndarray:
+    """(N,) largest distance of the dorsal outline from its end-to-end chord / chord length."""
+    out = []
+    for v in _vectors(params):
+        outline = np.asarray(dorsal_outline(ShapeParams.from_vector(jnp.asarray(v))))
+        chord = outline[-1] - outline[0]
+        length = float(np.linalg.norm(chord))
+        normal = np.array([-chord[1], chord[0]]) / length
+        out.append(float(np.max(np.abs((outline - outline[0]) @ normal))) / length)
+    return np.array(out)
 
 
 def displacement(params, neutral: ShapeParams | None = None) -> np.ndarray:

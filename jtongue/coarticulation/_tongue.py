@@ -37,30 +37,41 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial import ConvexHull, Delaunay, QhullError
 
+from .. import presets
 from .._errors import InputError
 from ..geometry import Palate
-from ..model import FIELDS, ShapeParams, field_from_skeleton, skeleton
+from ..model import (
+    FIELD_INFO,
+    FIELDS,
+    GROUPS,
+    KINDS,
+    ShapeParams,
+    field_from_skeleton,
+    skeleton,
+)
 from ..speech import INVENTORY
 from ._config import CoarticulationConfig, ContactSite
 
 #: Field index in the flat vector.
 IDX: dict[str, int] = {name: i for i, name in enumerate(FIELDS)}
 
-#: Groups of shape parameters that move together (each median segment has its own velocity).
-#: The models move them in pose/form coordinates (:mod:`~jtongue.coarticulation`), where
-#: the ``x0 y0 a1`` slots hold the centroid and mean direction of the median chain: then
-#: ``position`` and ``orientation`` are the rigid pose of the skeleton in the sagittal plane and
-#: the other groups its form.
+#: Groups of shape parameters that move together (each median segment has its own velocity):
+#: the :attr:`~jtongue.model.FieldInfo.group` column of :data:`jtongue.model.FIELD_INFO`, in
+#: the order of :data:`jtongue.model.GROUPS`; within a group the median-chain fields come
+#: first, then the lateral lengths and the elevations (the order of
+#: :data:`jtongue.model.KINDS`).  The models move them in pose/form coordinates
+#: (:mod:`~jtongue.coarticulation`), where the ``x0 y0 a1`` slots hold the centroid and mean
+#: direction of the median chain: then ``position`` and ``orientation`` are the rigid pose of
+#: the skeleton in the sagittal plane and the other groups its form.
 TONGUE_GROUPS: dict[str, tuple[str, ...]] = {
-    "position": ("x0", "y0", "z0"),
-    "orientation": ("a1",),
-    "anterior": ("l1", "a2", "l4", "l5", "c4", "c5"),
-    "middle": ("l2", "a3", "l6", "l7", "c6", "c7"),
-    "dorsal": ("l3", "l8", "l9", "c8", "c9"),
-    "charge": ("rho", "V0"),
+    group: tuple(f.name for f in sorted((f for f in FIELD_INFO.values() if f.group == group),
+                                        key=lambda f: KINDS.index(f.kind)))
+    for group in GROUPS
 }
-POSE_GROUPS = ("position", "orientation")
-POSE_FIELDS = ("x0", "y0", "z0", "a1")
+#: The groups that make the rigid pose, and their fields (FIELDS order).
+POSE_GROUPS: tuple[str, ...] = ("position", "orientation")
+POSE_FIELDS: tuple[str, ...] = tuple(f.name for f in FIELD_INFO.values()
+                                     if f.group in POSE_GROUPS)
 
 #: Places whose consonants leave the tongue free.
 NO_TONGUE_PLACES = frozenset({"bilabial", "labiodental", "glottal"})
@@ -331,8 +342,6 @@ class TongueTargets:
         self.palate = palate if palate is not None else Palate.default()
         self.config = config if config is not None else CoarticulationConfig()
         if vowels is None:
-            from .. import presets
-
             vowels = {name: presets.load(name) for name in presets.names()}
         self.space = VowelSpace(vowels)
         self.neutral_params = neutral if neutral is not None else ShapeParams.default()

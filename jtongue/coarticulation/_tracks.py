@@ -25,7 +25,7 @@ from .._io import read_json_source, write_text_atomic
 from ..model import FIELDS, ShapeParams
 from ..speech import Segment, Timeline
 from ._config import CoarticulationConfig
-from ._lips import AUS
+from ._lips import AUS, au_columns, au_dict, au_row
 from ._models import Plan, plan
 
 FORMAT = "jtongue.tracks"
@@ -58,12 +58,13 @@ class Keyframe:
         Key time, s.
     params : (23,) array
         Shape parameters the model shows at ``time`` (FIELDS order).
-    aus : {AU: float}
-        AU intensities shown at ``time``.
+    au_values : (13,) array
+        AU intensities shown at ``time`` (:data:`AUS` order); :attr:`aus` is the same as a
+        dict.
     tongue_target : (23,) array or None
         The coarticulated tongue target; ``None`` when the phoneme has no tongue target.
-    au_targets : {AU: float}
-        The coarticulated lip target.
+    au_target_values : (13,) array
+        The coarticulated lip target (:data:`AUS` order); :attr:`au_targets` as a dict.
     """
 
     segment: int
@@ -71,13 +72,23 @@ class Keyframe:
     part: str
     time: float
     params: np.ndarray
-    aus: dict[int, float]
+    au_values: np.ndarray
     tongue_target: np.ndarray | None
-    au_targets: dict[int, float]
+    au_target_values: np.ndarray
 
     @property
     def shape_params(self) -> ShapeParams:
         return ShapeParams.from_vector(jnp.asarray(self.params))
+
+    @property
+    def aus(self) -> dict[int, float]:
+        """``{AU: intensity}`` shown at :attr:`time`."""
+        return au_dict(self.au_values)
+
+    @property
+    def au_targets(self) -> dict[int, float]:
+        """``{AU: intensity}`` of the coarticulated lip target."""
+        return au_dict(self.au_target_values)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -95,9 +106,9 @@ class Keyframe:
         tt = d.get("tongue_target")
         return cls(int(d["segment"]), str(d["phoneme"]), str(d.get("part", "")),
                    float(d["time"]), np.array([float(d["params"][k]) for k in FIELDS]),
-                   {int(a): float(v) for a, v in d["aus"].items()},
+                   au_row({int(a): float(v) for a, v in d["aus"].items()}),
                    None if tt is None else np.array([float(tt[k]) for k in FIELDS]),
-                   {int(a): float(v) for a, v in d["au_targets"].items()})
+                   au_row({int(a): float(v) for a, v in d["au_targets"].items()}))
 
 
 @dataclass(frozen=True)
@@ -110,8 +121,9 @@ class Tracks:
         ``k / fps``.
     params : (N, 23) array
         Shape parameters per frame, columns in :data:`jtongue.FIELDS` order (mm, rad, ...).
-    aus : {AU: (N,) array}
-        AU intensities per frame, 0..1, for every AU of :data:`~jtongue.coarticulation.AUS`.
+    au_matrix : (N, 13) array
+        AU intensities per frame, 0..1, columns in :data:`~jtongue.coarticulation.AUS` order;
+        :attr:`aus` is the same per AU.
     keyframes : tuple of Keyframe
     fps : float
     duration : float, s
@@ -123,7 +135,7 @@ class Tracks:
 
     times: np.ndarray
     params: np.ndarray
-    aus: dict[int, np.ndarray]
+    au_matrix: np.ndarray
     keyframes: tuple[Keyframe, ...]
     fps: float
     duration: float
@@ -145,9 +157,21 @@ class Tracks:
         return ShapeParams.from_vector(jnp.asarray(self.params[k]))
 
     @property
-    def au_matrix(self) -> np.ndarray:
-        """(N, 13) AU intensities in :data:`AUS` order."""
-        return np.column_stack([self.aus[a] for a in AUS])
+    def aus(self) -> Mapping[int, np.ndarray]:
+        """``{AU: (N,) intensities}``: read-only column views of :attr:`au_matrix`."""
+        return au_columns(self.au_matrix)
+
+    def au_matrix_at(self, times: Any) -> np.ndarray:
+        """(M, 13) AU intensities at ``times`` (s), linear between frames (:data:`AUS` order).
+
+        Times before the first or after the last frame take that frame's values; at the frame
+        times themselves the result is a copy of :attr:`au_matrix`.
+        """
+        t = np.atleast_1d(np.asarray(times, dtype=float))
+        if t.shape == self.times.shape and np.allclose(self.times, t, atol=1e-12):
+            return self.au_matrix.copy()
+        return np.column_stack([np.interp(t, self.times, self.au_matrix[:, i])
+                                for i in range(len(AUS))])
 
     # ------------------------------------------------------------------ serialisation
     def to_dict(self) -> dict[str, Any]:
@@ -213,7 +237,7 @@ class Tracks:
         return cls(
             times=np.asarray(frames["time"], dtype=float),
             params=np.asarray(frames["params"], dtype=float).reshape(-1, len(FIELDS)),
-            aus={a: au[:, i] for i, a in enumerate(AUS)},
+            au_matrix=au,
             keyframes=tuple(Keyframe.from_dict(k) for k in doc["keyframes"]),
             fps=float(doc["fps"]), duration=float(doc["duration"]), model=str(doc["model"]),
             timeline=Timeline(segments, source=where), info=dict(doc.get("info", {})),
@@ -239,10 +263,9 @@ def keyframes_of(p: Plan) -> tuple[Keyframe, ...]:
     out = []
     for k, g in enumerate(p.gestures):
         out.append(Keyframe(
-            g.segment, g.phoneme, g.part, float(times[k]), params[k],
-            {a: float(aus[k, i]) for i, a in enumerate(AUS)},
+            g.segment, g.phoneme, g.part, float(times[k]), params[k], aus[k].copy(),
             None if g.tongue is None or g.role == "pause" else np.array(g.tongue),
-            {a: float(g.lips[i]) for i, a in enumerate(AUS)},
+            np.array(g.lips, dtype=float),
         ))
     return tuple(out)
 
@@ -283,6 +306,6 @@ def coarticulate(timeline: Timeline, *, model: str = "lookahead", fps: float = 3
     cfg = p.config
     info = {"relative_rate": p.relative_rate, "speech_rate": timeline.speech_rate,
             "loudness": loudness, "config": cfg.to_dict(), **p.info}
-    return Tracks(times=times, params=params, aus={a: aus[:, i] for i, a in enumerate(AUS)},
+    return Tracks(times=times, params=params, au_matrix=aus,
                   keyframes=keyframes_of(p), fps=float(fps), duration=timeline.duration,
                   model=p.model, timeline=timeline, info=info)

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import functools
 import io
-import math
 import os
 import textwrap
 import time
@@ -35,9 +34,12 @@ from typing import Any
 import jax
 import numpy as np
 
+from .. import presets
 from .._errors import InputError
-from ..geometry import Palate
-from ..model import DESCRIPTIONS, FIELDS, ShapeParams, skeleton
+from .._io import write_bytes_atomic
+from ..geometry import Palate, avoid_penetration, sagittal_section
+from ..model import FIELD_INFO, FIELDS, FieldInfo, ShapeParams, skeleton
+from ..tessellate import tessellate
 
 # --------------------------------------------------------------------------- slider table
 
@@ -57,7 +59,8 @@ class SliderSpec:
     scale : float
         Displayed value per unit of the stored value (``180 / pi`` for angles, else 1).
     group : str
-        Which part of the tongue the field shapes (tip, median, lateral, coronal, thickness).
+        What the field is (:attr:`jtongue.model.FieldInfo.kind`: tip, median, lateral,
+        coronal, thickness); the slider's colour.
     """
 
     name: str
@@ -66,6 +69,13 @@ class SliderSpec:
     unit: str
     scale: float
     group: str
+
+    @classmethod
+    def of(cls, info: FieldInfo) -> SliderSpec:
+        """The slider of one row of :data:`jtongue.model.FIELD_INFO` (range in stored units)."""
+        scale = info.slider_scale
+        lo, hi = info.slider
+        return cls(info.name, lo / scale, hi / scale, info.slider_unit, scale, info.kind)
 
     def to_display(self, value: float) -> float:
         """Stored value -> slider value."""
@@ -82,49 +92,17 @@ class SliderSpec:
 
     @property
     def description(self) -> str:
-        return DESCRIPTIONS.get(self.name, self.name)
+        return FIELD_INFO[self.name].description
 
 
-_DEG = 180.0 / math.pi
-
-
-def _spec(name: str, lo: float, hi: float, unit: str, group: str) -> SliderSpec:
-    scale = _DEG if unit == "deg" else 1.0
-    return SliderSpec(name, lo / scale, hi / scale, unit, scale, group)
-
-
-#: Slider range of every field, in :data:`jtongue.FIELDS` order.  The ranges cover the vowel
-#: and consonant shapes with room to spare (a preset or file outside a range widens that
-#: slider rather than being clipped); lengths and the thickness fields stay positive.
-SLIDERS: tuple[SliderSpec, ...] = (
-    _spec("x0", -40.0, 10.0, "mm", "tip"),
-    _spec("y0", -30.0, 15.0, "mm", "tip"),
-    _spec("z0", -10.0, 10.0, "mm", "tip"),
-    _spec("l1", 5.0, 35.0, "mm", "median"),
-    _spec("l2", 5.0, 40.0, "mm", "median"),
-    _spec("l3", 10.0, 50.0, "mm", "median"),
-    *(_spec(f"l{i}", 3.0, 30.0, "mm", "lateral") for i in range(4, 10)),
-    _spec("a1", -45.0, 90.0, "deg", "median"),
-    _spec("a2", -45.0, 120.0, "deg", "median"),
-    _spec("a3", -45.0, 120.0, "deg", "median"),
-    *(_spec(f"c{i}", -70.0, 70.0, "deg", "coronal") for i in range(4, 10)),
-    _spec("rho", 0.3, 3.0, "", "thickness"),
-    _spec("V0", 0.03, 0.3, "", "thickness"),
-)
+#: Slider range of every field, in :data:`jtongue.FIELDS` order, from
+#: :data:`jtongue.model.FIELD_INFO`.  The ranges cover the vowel and consonant shapes with room
+#: to spare (a preset or file outside a range widens that slider rather than being clipped);
+#: lengths and the thickness fields stay positive.
+SLIDERS: tuple[SliderSpec, ...] = tuple(SliderSpec.of(info) for info in FIELD_INFO.values())
 
 #: The same table keyed by field name.
 SLIDER_SPECS: dict[str, SliderSpec] = {s.name: s for s in SLIDERS}
-
-assert tuple(SLIDER_SPECS) == FIELDS, "SLIDERS must list every field in FIELDS order"
-
-
-def _penetration_function() -> tuple[Callable | None, str]:
-    """``jtongue.geometry.avoid_penetration`` and a note, or ``None`` and why not."""
-    try:
-        from ..geometry import avoid_penetration
-    except ImportError as exc:
-        return None, f"penetration avoidance is not available ({exc})"
-    return avoid_penetration, "pass 1 of the paper's penetration avoidance"
 
 
 @jax.jit
@@ -166,7 +144,6 @@ class ShapeEditor:
         self._penetrating: np.ndarray | None = None
         self._section_error: str | None = None
         self._listeners: list[Callable[[ShapeParams], None]] = []
-        self._avoid, self.penetration_note = _penetration_function()
 
     # ------------------------------------------------------------------ state
     @property
@@ -183,8 +160,6 @@ class ShapeEditor:
     def section(self) -> np.ndarray:
         """Midsagittal section of the current shape, ``(N, 2)`` mm (empty if none)."""
         if self._section is None:
-            from ..geometry import sagittal_section
-
             try:
                 self._section = sagittal_section(self._params, spacing_mm=self.section_spacing_mm)
                 self._section_error = None
@@ -260,18 +235,11 @@ class ShapeEditor:
         """Load a preset by name (:func:`jtongue.presets.names`; ``"neutral"`` is the default)."""
         if name.lower() == "neutral":
             return self.set_params(ShapeParams.default())
-        from .. import presets
-
         try:
             params = presets.load(name)
         except ValueError as exc:
             raise InputError(f"{exc}, or neutral") from exc
         return self.set_params(params)
-
-    @property
-    def penetration_available(self) -> bool:
-        """Whether :meth:`avoid_penetration` can run (the penetration module imports)."""
-        return self._avoid is not None
 
     def avoid_penetration(self) -> ShapeParams:
         """Apply pass 1 of penetration avoidance against :attr:`palate`.
@@ -279,12 +247,10 @@ class ShapeEditor:
         Raises
         ------
         ValueError
-            When the penetration module is not available, or it cannot bring the skeleton
-            inside the virtual palate (its message says why).
+            When the tongue root lies outside the true palate: pass 1 never moves the root
+            (the message says so; the shape stays as it was).
         """
-        if self._avoid is None:
-            raise InputError(self.penetration_note)
-        return self.set_params(self._avoid(self._params, self.palate))
+        return self.set_params(avoid_penetration(self._params, self.palate))
 
     # ------------------------------------------------------------------ files
     def save(self, path: str | os.PathLike) -> Path:
@@ -389,8 +355,6 @@ class ShapeTool:
         self.editor.on_change(self._changed)
         self._redraw_section()
         self.refresh_3d()
-        if not self.editor.penetration_available:
-            self.show_message(self.editor.penetration_note)
 
     # ------------------------------------------------------------------ construction
     def _make_figure(self, figsize, blit: bool | None) -> None:
@@ -421,8 +385,8 @@ class ShapeTool:
             self.canvas.mpl_connect("button_release_event", lambda _e: self._refresh_if_stale())
 
     def _make_views(self) -> None:
-        # jtongue.render chooses Agg when nothing chose a backend yet: import it only after
-        # the figure exists (the backend is settled by then).
+        # jtongue.render (matplotlib's drawing code) is loaded by the window only: a
+        # ShapeEditor without one never needs it.
         from ..render import PALATE_COLOR, draw_palate
 
         fig = self.figure
@@ -490,8 +454,6 @@ class ShapeTool:
         return moved
 
     def _make_buttons(self, params_path) -> None:
-        from .. import presets
-
         fig = self.figure
         self.buttons: dict[str, Any] = {}
         try:
@@ -510,12 +472,6 @@ class ShapeTool:
         for k, (name, action) in enumerate(actions):
             ax = fig.add_axes((0.05 + k * 0.105, 0.105, 0.097, 0.045))
             self._add_button(ax, name, action)
-        if not self.editor.penetration_available:
-            button = self.buttons["avoid penetration"]
-            button.label.set_text("penetration n/a")
-            button.label.set_color("0.6")
-            button.color = button.hovercolor = "0.96"
-            button.ax.set_facecolor("0.96")
         default = "tongue_params.json" if params_path is None else str(params_path)
         # hovercolor = color: a plain TextBox redraws the whole figure when the mouse crosses it.
         self.path_box = _path_box_class()(fig.add_axes((0.09, 0.045, 0.38, 0.04)), "file ",
@@ -573,8 +529,8 @@ class ShapeTool:
     def avoid_penetration(self) -> ShapeParams:
         """Apply penetration avoidance (pass 1) to the shape on display.
 
-        Raises ``ValueError`` when the penetration module is missing or cannot bring the
-        skeleton inside (see :meth:`ShapeEditor.avoid_penetration`); the button shows it.
+        Raises ``ValueError`` when the tongue root lies outside the true palate (see
+        :meth:`ShapeEditor.avoid_penetration`); the button shows the message.
         """
         before = len(self.editor.penetrating())
         out = self.editor.avoid_penetration()
@@ -605,7 +561,6 @@ class ShapeTool:
     def refresh_3d(self) -> None:
         """Re-tessellate the current shape and redraw the 3-D view."""
         from ..render import draw_3d
-        from ..tessellate import tessellate
 
         t0 = time.perf_counter()
         mesh = tessellate(self.editor.params, spacing_mm=self.mesh_spacing_mm)
@@ -634,8 +589,6 @@ class ShapeTool:
 
     def savefig(self, path: str | os.PathLike, *, dpi: int = 100) -> Path:
         """Write the whole tool (3-D view up to date) as a PNG, atomically."""
-        from .._io import write_bytes_atomic
-
         path = Path(path)
         if path.suffix.lower() != ".png":
             raise InputError(f"cannot write {path}: the shape tool is saved as .png")

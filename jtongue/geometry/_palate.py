@@ -1,6 +1,7 @@
 """Palate and upper teeth (paper §5): a half-sphere and a finite planar strip.
 
-Frame (DESIGN.md): mm, x anterior, y superior, z lateral; the origin is the upper incisal edge.
+Frame (docs/model.md, "Frame"): mm, x anterior, y superior, z lateral (speaker's left); the
+origin is the upper incisal edge.
 The tongue lives *inside* the palate: below the sphere's centre height the half-sphere sets no
 bound (that is the floor of the mouth and the pharynx), above it a point must lie within the
 sphere.  The teeth strip is a rectangle hanging from the alveolar region down to the incisal

@@ -14,9 +14,13 @@ from ._field import (
 )
 from ._params import (
     DESCRIPTIONS as DESCRIPTIONS,
+    FIELD_INFO as FIELD_INFO,
     FIELDS as FIELDS,
+    GROUPS as GROUPS,
+    KINDS as KINDS,
     POSITIVE_FIELDS as POSITIVE_FIELDS,
     UNITS as UNITS,
+    FieldInfo as FieldInfo,
     ShapeParams as ShapeParams,
     field_mask as field_mask,
     host_params as host_params,

@@ -1,8 +1,10 @@
-"""Shape parameters of the tongue skeleton as one immutable pytree.
+"""Shape parameters of the tongue skeleton as one immutable pytree, and the one table of
+per-field facts (:data:`FIELD_INFO`).
 
 Units: millimetres for positions and lengths, radians for angles; ``rho`` is the charge
 (potential x mm) and ``V0`` the iso-value of the surface, so ``rho / V0`` is roughly the
-distance in mm of the surface from the middle of a skeleton triangle.
+distance in mm of the surface from the middle of a skeleton triangle.  Frame, angle convention
+and segment names: docs/model.md ("Frame", "Shape parameters", "Skeleton").
 """
 
 from __future__ import annotations
@@ -11,6 +13,8 @@ import json
 import math
 import os
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any
 
 import equinox as eqx
@@ -21,60 +25,158 @@ import numpy as np
 from .._errors import InputError
 from .._io import read_json_source, write_text_atomic
 
+#: The groups of :attr:`FieldInfo.group`, in order: the rigid placement of the skeleton in the
+#: sagittal plane (``position``, ``orientation``), the three median segments of paper §3.1
+#: (``anterior`` tip->vl1, ``middle`` vl1->vl2, ``dorsal`` vl2->vl3; each with the lateral
+#: lengths and elevations at its back end and the bend there) and the ``charge``.
+GROUPS: tuple[str, ...] = ("position", "orientation", "anterior", "middle", "dorsal", "charge")
+
+#: The kinds of :attr:`FieldInfo.kind`, in order: what the field is, geometrically.
+KINDS: tuple[str, ...] = ("tip", "median", "lateral", "coronal", "thickness")
+
+
+@dataclass(frozen=True)
+class FieldInfo:
+    """Every fact about one shape parameter: one row of :data:`FIELD_INFO`.
+
+    Attributes
+    ----------
+    name : str
+        Field of :class:`ShapeParams`.
+    unit : str
+        Stored unit (``mm``, ``rad``, ``potential*mm``, ``potential``), written into JSON files.
+    positive : bool
+        Whether the value must be strictly positive (lengths, charge, iso-value).
+    default : float
+        Value in :meth:`ShapeParams.default`, stored unit.
+    group : str
+        One of :data:`GROUPS`: the segment (or the placement, or the charge) the field shapes;
+        the coarticulation models move each group with its own velocity.
+    kind : str
+        One of :data:`KINDS`: tip position, median chain (length or angle), lateral length,
+        coronal elevation, or thickness (charge and iso-value).
+    slider : (float, float)
+        Range of the shape tool's slider, in :attr:`slider_unit`.
+    slider_unit : str
+        Unit the slider shows: ``deg`` for angles (stored in radians), else the stored unit, or
+        ``""`` for the dimensionless-looking ``rho`` and ``V0``.
+    fit_scale : float
+        Typical size of a change in the contour fit's solver units (log-units for positive
+        fields, whose logarithm the solver moves).
+    prior_sigma : float
+        Width of the fit's prior around the neutral tongue in scaled units (``inf``: no prior).
+    perturbation : float or None
+        Half-width of the uniform perturbation of :func:`data_synthetic.model.random_params`,
+        stored unit (relative when :attr:`multiplicative`); ``None``: the field is not perturbed.
+    multiplicative : bool
+        The perturbation is ``value * (1 + u)`` rather than ``value + u``.
+    description : str
+        Short human description (the shape tool and the docs show it).
+    """
+
+    name: str
+    unit: str
+    positive: bool
+    default: float
+    group: str
+    kind: str
+    slider: tuple[float, float]
+    slider_unit: str
+    fit_scale: float
+    prior_sigma: float
+    perturbation: float | None
+    multiplicative: bool
+    description: str
+
+    @property
+    def slider_scale(self) -> float:
+        """Slider value per unit of the stored value (``180 / pi`` for angles, else 1)."""
+        return 180.0 / math.pi if self.slider_unit == "deg" else 1.0
+
+
+def _row(name: str, unit: str, default: float, group: str, kind: str,
+         slider: tuple[float, float, str], fit: tuple[float, float],
+         perturbation: float | None, description: str, *, positive: bool = False,
+         multiplicative: bool = False) -> FieldInfo:
+    return FieldInfo(name, unit, positive, default, group, kind, slider[:2], slider[2], *fit,
+                     perturbation, multiplicative, description)
+
+
+_INF = math.inf
+_DEG10 = math.radians(10.0)  # synthetic perturbation of the median angles
+
+#: Every per-field fact, one row per field in the order of the flat vector view.  Columns:
+#: name, stored unit, default, group, kind, slider (lo, hi, unit), fit (scale, prior sigma),
+#: synthetic perturbation half-width, description.
+FIELD_INFO: Mapping[str, FieldInfo] = MappingProxyType({f.name: f for f in (
+    _row("x0", "mm", -14.0, "position", "tip", (-40.0, 10.0, "mm"), (10.0, _INF), 4.0,
+         "tip x (anterior)"),
+    _row("y0", "mm", -2.0, "position", "tip", (-30.0, 15.0, "mm"), (10.0, _INF), 3.0,
+         "tip y (superior)"),
+    _row("z0", "mm", 0.0, "position", "tip", (-10.0, 10.0, "mm"), (10.0, _INF), None,
+         "tip z (lateral, left)"),
+    _row("l1", "mm", 18.0, "anterior", "median", (5.0, 35.0, "mm"), (0.3, 0.5), 3.0,
+         "anterior median length (tip -> vl1)", positive=True),
+    _row("l2", "mm", 22.0, "middle", "median", (5.0, 40.0, "mm"), (0.3, 0.5), 4.0,
+         "middle median length (vl1 -> vl2)", positive=True),
+    _row("l3", "mm", 30.0, "dorsal", "median", (10.0, 50.0, "mm"), (0.3, 0.5), 4.5,
+         "dorsal median length (vl2 -> vl3, the root)", positive=True),
+    _row("l4", "mm", 15.0, "anterior", "lateral", (3.0, 30.0, "mm"), (0.3, 0.5), 2.0,
+         "anterior lateral length at vl1, right", positive=True),
+    _row("l5", "mm", 15.0, "anterior", "lateral", (3.0, 30.0, "mm"), (0.3, 0.5), 2.0,
+         "anterior lateral length at vl1, left", positive=True),
+    _row("l6", "mm", 16.0, "middle", "lateral", (3.0, 30.0, "mm"), (0.3, 0.5), 2.0,
+         "middle lateral length at vl2, right", positive=True),
+    _row("l7", "mm", 16.0, "middle", "lateral", (3.0, 30.0, "mm"), (0.3, 0.5), 2.0,
+         "middle lateral length at vl2, left", positive=True),
+    _row("l8", "mm", 12.0, "dorsal", "lateral", (3.0, 30.0, "mm"), (0.3, 0.5), 2.0,
+         "dorsal lateral length at vl3, right", positive=True),
+    _row("l9", "mm", 12.0, "dorsal", "lateral", (3.0, 30.0, "mm"), (0.3, 0.5), 2.0,
+         "dorsal lateral length at vl3, left", positive=True),
+    _row("a1", "rad", math.radians(15.0), "orientation", "median", (-45.0, 90.0, "deg"),
+         (0.3, 1.0), _DEG10, "orientation of the anterior segment (from posterior, up +)"),
+    _row("a2", "rad", math.radians(45.0), "anterior", "median", (-45.0, 120.0, "deg"),
+         (0.3, 1.0), _DEG10, "bend at vl1, anterior to middle segment (convex +)"),
+    _row("a3", "rad", math.radians(55.0), "middle", "median", (-45.0, 120.0, "deg"),
+         (0.3, 1.0), _DEG10, "bend at vl2, middle to dorsal segment (convex +)"),
+    _row("c4", "rad", -0.15, "anterior", "coronal", (-70.0, 70.0, "deg"), (0.3, 1.0), 0.12,
+         "anterior right coronal elevation"),
+    _row("c5", "rad", -0.15, "anterior", "coronal", (-70.0, 70.0, "deg"), (0.3, 1.0), 0.12,
+         "anterior left coronal elevation"),
+    _row("c6", "rad", -0.15, "middle", "coronal", (-70.0, 70.0, "deg"), (0.3, 1.0), 0.12,
+         "middle right coronal elevation"),
+    _row("c7", "rad", -0.15, "middle", "coronal", (-70.0, 70.0, "deg"), (0.3, 1.0), 0.12,
+         "middle left coronal elevation"),
+    _row("c8", "rad", -0.15, "dorsal", "coronal", (-70.0, 70.0, "deg"), (0.3, 1.0), 0.12,
+         "dorsal right coronal elevation"),
+    _row("c9", "rad", -0.15, "dorsal", "coronal", (-70.0, 70.0, "deg"), (0.3, 1.0), 0.12,
+         "dorsal left coronal elevation"),
+    _row("rho", "potential*mm", 1.0, "charge", "thickness", (0.3, 3.0, ""), (0.3, 0.5), 0.08,
+         "charge", positive=True, multiplicative=True),
+    _row("V0", "potential", 0.1, "charge", "thickness", (0.03, 0.3, ""), (0.3, 0.5), 0.06,
+         "iso-value", positive=True, multiplicative=True),
+)})
+
 #: Field names in the order of the flat vector view.
-FIELDS: tuple[str, ...] = (
-    "x0", "y0", "z0",
-    "l1", "l2", "l3", "l4", "l5", "l6", "l7", "l8", "l9",
-    "a1", "a2", "a3",
-    "c4", "c5", "c6", "c7", "c8", "c9",
-    "rho", "V0",
-)  # fmt: skip
+FIELDS: tuple[str, ...] = tuple(FIELD_INFO)
 
 #: Fields that must be strictly positive (lengths, charge, iso-value).
-POSITIVE_FIELDS: tuple[str, ...] = (
-    "l1", "l2", "l3", "l4", "l5", "l6", "l7", "l8", "l9", "rho", "V0",
-)  # fmt: skip
+POSITIVE_FIELDS: tuple[str, ...] = tuple(f.name for f in FIELD_INFO.values() if f.positive)
 
 #: Physical unit of every field, written into JSON files for the reader.
-UNITS: dict[str, str] = {
-    **{k: "mm" for k in ("x0", "y0", "z0")},
-    **{f"l{i}": "mm" for i in range(1, 10)},
-    **{f"a{i}": "rad" for i in range(1, 4)},
-    **{f"c{i}": "rad" for i in range(4, 10)},
-    "rho": "potential*mm",
-    "V0": "potential",
-}
+UNITS: dict[str, str] = {f.name: f.unit for f in FIELD_INFO.values()}
 
 #: Short human descriptions (used by the shape tool and the docs).
-DESCRIPTIONS: dict[str, str] = {
-    "x0": "tip x (anterior)", "y0": "tip y (superior)", "z0": "tip z (lateral, left)",
-    "l1": "anterior median length", "l2": "dorsal median length", "l3": "root median length",
-    "l4": "front lateral, right", "l5": "front lateral, left",
-    "l6": "middle lateral, right", "l7": "middle lateral, left",
-    "l8": "back lateral, right", "l9": "back lateral, left",
-    "a1": "blade orientation (from posterior, up +)",
-    "a2": "bend at vl1 (convex +)", "a3": "bend at vl2 (convex +)",
-    "c4": "front right coronal elevation", "c5": "front left coronal elevation",
-    "c6": "middle right coronal elevation", "c7": "middle left coronal elevation",
-    "c8": "back right coronal elevation", "c9": "back left coronal elevation",
-    "rho": "charge", "V0": "iso-value",
-}  # fmt: skip
+DESCRIPTIONS: dict[str, str] = {f.name: f.description for f in FIELD_INFO.values()}
 
-_DEFAULT: dict[str, float] = {
-    "x0": -14.0, "y0": -2.0, "z0": 0.0,
-    "l1": 18.0, "l2": 22.0, "l3": 30.0,
-    "l4": 15.0, "l5": 15.0, "l6": 16.0, "l7": 16.0, "l8": 12.0, "l9": 12.0,
-    "a1": math.radians(15.0), "a2": math.radians(45.0), "a3": math.radians(55.0),
-    "c4": -0.15, "c5": -0.15, "c6": -0.15, "c7": -0.15, "c8": -0.15, "c9": -0.15,
-    "rho": 1.0, "V0": 0.1,
-}  # fmt: skip
+_DEFAULT: dict[str, float] = {f.name: f.default for f in FIELD_INFO.values()}
 
 
 _DEFAULT_PARAMS = None
 
 
 class ShapeParams(eqx.Module):
-    """Shape parameters of the ten-point tongue skeleton (paper §3.2, DESIGN.md convention).
+    """Shape parameters of the ten-point tongue skeleton (paper §3.2; docs/model.md, "Skeleton").
 
     Every field is a scalar (or, for a batch, an array with one leading axis shared by all
     fields).  The class is an :class:`equinox.Module`, hence a frozen dataclass and a JAX pytree:
@@ -87,16 +189,17 @@ class ShapeParams(eqx.Module):
     x0, y0, z0 : mm
         Tip position ``vl[0]``.
     l1, l2, l3 : mm
-        Median lengths tip->vl1, vl1->vl2, vl2->vl3.
+        Median lengths of the anterior (tip->vl1), middle (vl1->vl2) and dorsal (vl2->vl3)
+        segments; vl3 is the root.
     l4 .. l9 : mm
-        Lateral lengths: (l4, l5) at vl1, (l6, l7) at vl2, (l8, l9) at vl3; even index on the
-        speaker's right (-z), odd index on the left (+z).
+        Lateral lengths: (l4, l5) at vl1 (anterior), (l6, l7) at vl2 (middle), (l8, l9) at vl3
+        (dorsal); even index on the speaker's right (-z), odd index on the left (+z).
     a1 : rad
         Orientation of the first median edge in the sagittal plane, measured from the posterior
         direction (-x), positive upwards.
     a2, a3 : rad
-        Turning angles between successive median edges at vl1 and vl2; positive bends the chain
-        downwards, i.e. makes the dorsum convex.
+        Turning angles between successive median edges at vl1 (anterior to middle) and vl2
+        (middle to dorsal); positive bends the chain downwards, i.e. makes the dorsum convex.
     c4 .. c9 : rad
         Coronal elevation of each lateral edge out of the horizontal, in the plane through its
         median point perpendicular to the median; positive raises the edge (cupping).

@@ -2,7 +2,8 @@
 
 Two functions live here:
 
-* :func:`skeleton` -- the model's own consistent convention (DESIGN.md), used everywhere;
+* :func:`skeleton` -- the model's own consistent convention (docs/model.md, "Skeleton"),
+  used everywhere;
 * :func:`skeleton_paper_equations` -- the paper's printed equations (§3.2) verbatim, kept for
   reference.  They are not self-consistent: with ``a1 = a2 = a3`` they fold ``vl[2]`` back onto
   the segment ``vl[0]-vl[1]``, and they reuse ``a1..a6`` for the lateral edges.
@@ -114,7 +115,7 @@ def skeleton_paper_equations(x0: Any, y0: Any, z0: Any, l: Any, a: Any) -> jnp.n
     (10, 3) array
         ``vl[0..9]`` exactly as printed.  Kept for reference only: with ``a1 = a2 = a3`` the
         point ``vl[2]`` falls back onto the line ``vl[0]-vl[1]``, so a smoothly curved median
-        cannot be expressed (see DESIGN.md).
+        cannot be expressed (docs/model.md, "Skeleton").
     """
     l = jnp.asarray(l, dtype=float)
     a = jnp.asarray(a, dtype=float)

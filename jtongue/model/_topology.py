@@ -1,4 +1,5 @@
-"""Skeleton topology and the charge weights derived from it (paper §3.3, DESIGN.md).
+"""Skeleton topology and the charge weights derived from it (paper §3.3; docs/model.md,
+"Topology and charges").
 
 The paper's figure with its "9 triangles" is lost.  Ten points (tip plus three rows of
 right/median/left) admit exactly 10 triangles in a mirror-symmetric conforming triangulation
@@ -27,11 +28,11 @@ from .._errors import InputError
 #: their normals point to the dorsal side.
 TRIANGLES = np.array(
     [
-        (0, 4, 1), (0, 1, 5),            # tip fan
-        (4, 6, 1), (1, 6, 2),            # anterior strip, right
-        (1, 7, 5), (1, 2, 7),            # anterior strip, left
-        (6, 8, 2), (2, 8, 3),            # posterior strip, right
-        (2, 9, 7), (2, 3, 9),            # posterior strip, left
+        (0, 4, 1), (0, 1, 5),            # tip fan: anterior segment
+        (4, 6, 1), (1, 6, 2),            # middle segment strip, right
+        (1, 7, 5), (1, 2, 7),            # middle segment strip, left
+        (6, 8, 2), (2, 8, 3),            # dorsal segment strip, right
+        (2, 9, 7), (2, 3, 9),            # dorsal segment strip, left
     ],
     dtype=np.int32,
 )  # fmt: skip
