@@ -19,7 +19,7 @@ TRIANGLES = np.array(
 
 
 def skeleton(p: dict) -> np.ndarray:
-    """The consistent-convention skeleton written out longhand (DESIGN.md)."""
+    """The consistent-convention skeleton written out longhand (docs/model.md, Skeleton)."""
     t1 = p["a1"]
     t2 = t1 - p["a2"]
     t3 = t2 - p["a3"]

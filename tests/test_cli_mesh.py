@@ -41,3 +41,48 @@ def test_unknown_format_and_unwritable_folder_exit_2(tmp_path, capsys):
     assert main(["mesh", "--params", str(tmp_path / "none.json"), "--out",
                  str(tmp_path / "t.obj")]) == 2
     assert list(tmp_path.iterdir()) == []
+
+
+def test_demo_writes_a_tongue_and_an_animation_that_load_back(tmp_path, capsys):
+    # The whole demo (about 30 s): the neutral tongue, then the animated sentence.
+    import trimesh
+
+    from jtongue.animation import probe_video, read_mouth_cues
+    from jtongue.coarticulation import Tracks
+
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    mesh = trimesh.load(out / "tongue.obj", process=False)
+    assert mesh.is_watertight and mesh.euler_number == 2
+    assert f"{out / 'tongue.obj'} ({len(mesh.faces)} faces)" in printed
+    assert 60e3 < mesh.volume < 70e3  # mm^3: the neutral tongue's 65 cm^3
+    assert jtongue.ShapeParams.from_json(out / "tongue_params.json").to_dict() == (
+        jtongue.ShapeParams.default().to_dict())
+    assert (out / "tongue.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    anim = out / "animation"
+    tracks = Tracks.from_json(anim / "talk_tracks.json")
+    assert tracks.n_frames == round(tracks.timeline.duration * tracks.fps) > 10
+    frames = sorted((anim / "meshes").glob("frame_*.obj"))
+    assert len(frames) == tracks.n_frames
+    assert trimesh.load(frames[len(frames) // 2], process=False).is_watertight
+    video = probe_video(anim / "talk.mp4")
+    assert video["video"] and video["frames"] == tracks.n_frames
+    assert video["audio"] == (anim / "talk.wav").exists()  # sound only with espeak-ng
+    for cues_file in ("talk_mouth.tsv", "talk_mouth.json"):
+        cues = read_mouth_cues(anim / cues_file)
+        assert cues[0].start == 0 and cues[-1].end == pytest.approx(tracks.timeline.duration,
+                                                                    abs=0.01)
+    visemes = json.loads((anim / "talk_visemes.json").read_text())
+    assert visemes["format"] == "jtongue.visemes"
+    assert len(visemes["frames"]["time"]) == tracks.n_frames
+
+
+def test_demo_into_a_file_exits_2(tmp_path, capsys):
+    blocker = tmp_path / "out"
+    blocker.write_text("x")
+    assert main(["demo", "--out", str(blocker), "--no-animation"]) == 2
+    err = capsys.readouterr().err
+    assert f"{blocker} is a file, not a folder" in err and err.count("\n") == 1
+    assert blocker.read_text() == "x" and list(tmp_path.iterdir()) == [blocker]

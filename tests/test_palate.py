@@ -65,15 +65,40 @@ def test_teeth_excess_is_depth_in_front_of_the_strip():
     assert ex[2] == -np.inf
 
 
-@given(
-    st.floats(-60.0, 10.0), st.floats(-45.0, 25.0), st.floats(-30.0, 30.0),
-    st.floats(0.0, 2 * np.pi), st.floats(-1.0, 1.0),
-)
-def test_ball_of_margin_around_a_virtual_point_is_inside_the_true_palate(x, y, z, phi, cz):
-    virt = PAL.virtual()
-    p = np.array([x, y, z])
-    if not bool(virt.contains(p)):
-        return
+VIRT = PAL.virtual()
+
+
+@st.composite
+def virtual_points(draw) -> np.ndarray:
+    """A point of the default virtual palate, by construction.
+
+    Half the draws lie in the virtual dome's ball (a point in front of the virtual teeth
+    plane is mirrored behind it: the ball's centre lies behind the plane, so the mirror image
+    stays in the ball), half below the virtual rim, where the dome sets no bound and the
+    teeth strip does not reach.
+    """
+    c = np.asarray(VIRT.center)
+    if draw(st.booleans()):
+        frac = draw(st.floats(0.0, 1.0)) ** (1 / 3)  # uniform over the ball's volume
+        phi = draw(st.floats(0.0, 2 * np.pi))
+        cz = draw(st.floats(-1.0, 1.0))
+        s = np.sqrt(1 - cz * cz)
+        p = c + frac * float(VIRT.radius) * np.array([s * np.cos(phi), s * np.sin(phi), cz])
+        n = np.asarray(VIRT.teeth_normal)
+        depth = -float((p - np.asarray(VIRT.teeth_origin)) @ n)  # > 0: the lips' side
+        if depth > 0:
+            p = p + 2 * depth * n
+    else:
+        rim = float(c[1] - VIRT.floor_drop)
+        p = np.array([draw(st.floats(-60.0, 10.0)), draw(st.floats(-45.0, rim)),
+                      draw(st.floats(-30.0, 30.0))])
+    return p
+
+
+@given(virtual_points(), st.floats(0.0, 2 * np.pi), st.floats(-1.0, 1.0))
+def test_ball_of_margin_around_a_virtual_point_is_inside_the_true_palate(p, phi, cz):
+    # Every drawn point is a virtual-palate point (within rounding of the mirror step).
+    assert bool(VIRT.contains(p, tol=1e-9)), p
     m = float(PAL.margin)
     s = np.sqrt(1 - cz * cz)
     dirs = np.array([[s * np.cos(phi), s * np.sin(phi), cz], [1, 0, 0], [-1, 0, 0], [0, 1, 0],

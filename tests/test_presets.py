@@ -3,19 +3,10 @@ import json
 import numpy as np
 
 import jtongue
-from fitting.presets import build_presets
-from jtongue.presets import VOWELS
-
-
-def test_committed_presets_match_a_rebuild_from_the_images(tmp_path):
-    path, results = build_presets(tmp_path, picture=False)
-    rebuilt = json.loads(path.read_text())["presets"]
-    for name in VOWELS:
-        committed = jtongue.presets.info(name)
-        a = np.array(list(committed["params"].values()))
-        b = np.array(list(rebuilt[name]["params"].values()))
-        np.testing.assert_allclose(b, a, rtol=1e-4, atol=1e-4)
-        assert abs(committed["rms_mm"] - rebuilt[name]["rms_mm"]) < 1e-3
+from fitting.presets import preset_dir
+from jtongue import ShapeParams
+from jtongue.cli import main
+from jtongue.presets import PRESET_FILE, VOWELS
 
 
 def test_every_clean_figure4_vowel_fits_within_half_a_millimetre():
@@ -33,3 +24,44 @@ def test_presets_load_by_arpabet_and_ipa_and_unknown_names_fail():
         assert "available" in str(exc)
     else:  # pragma: no cover
         raise AssertionError("unknown preset accepted")
+
+
+def test_presets_list_prints_the_seven_vowels_with_their_rms(capsys):
+    assert main(["presets", "list"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == len(VOWELS) == 7
+    for line, (name, (ipa, word)) in zip(lines, VOWELS.items(), strict=True):
+        rms = jtongue.presets.info(name)["rms_mm"]
+        assert line.split() == [name, f"/{ipa}/", word, "rms", f"{rms:.3f}", "mm"], line
+
+
+def test_presets_build_rebuilds_the_committed_presets_from_the_images(tmp_path, capsys):
+    # `jtongue presets build --out DIR`: the seven figure-4 fits, as a document that loads back
+    # and matches the committed presets.
+    committed = (preset_dir() / PRESET_FILE).read_bytes()
+    assert main(["presets", "build", "--out", str(tmp_path)]) == 0
+    printed = capsys.readouterr().out
+    doc = json.loads((tmp_path / PRESET_FILE).read_text())
+    assert (doc["format"], doc["version"]) == ("jtongue.presets", 1)
+    assert list(doc["presets"]) == list(VOWELS)
+    for name, entry in doc["presets"].items():
+        assert (entry["ipa"], entry["word"]) == VOWELS[name] and entry["converged"]
+        params = ShapeParams.from_dict(entry["params"])  # what jtongue.presets.load does
+        assert np.all(np.isfinite(np.asarray(params.as_vector()))), name
+        assert 0 < entry["rms_mm"] <= 0.5, (name, entry["rms_mm"])
+        assert f"{name}: two-sided RMS {entry['rms_mm']:.3f} mm" in printed
+        kept = jtongue.presets.info(name)
+        a = np.array(list(kept["params"].values()))
+        b = np.array(list(entry["params"].values()))
+        np.testing.assert_allclose(b, a, rtol=1e-4, atol=1e-4)
+        assert abs(kept["rms_mm"] - entry["rms_mm"]) < 1e-3
+    assert (tmp_path / "vowels.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (preset_dir() / PRESET_FILE).read_bytes() == committed  # --out leaves them alone
+
+
+def test_presets_build_into_a_missing_folder_exits_2(tmp_path, capsys):
+    missing = tmp_path / "none"
+    assert main(["presets", "build", "--out", str(missing)]) == 2
+    err = capsys.readouterr().err
+    assert f"preset folder {missing} does not exist" in err and err.count("\n") == 1
+    assert list(tmp_path.iterdir()) == []

@@ -75,8 +75,8 @@ def test_paper_equations_verbatim_against_hand_values():
 
 
 def test_paper_equations_fold_back_with_equal_angles():
-    # The inconsistency DESIGN.md describes: with a1 = a2 = a3 the second edge runs back along
-    # the first, so vl2 lies on the line vl0-vl1 and the chain cannot be smooth.
+    # The inconsistency docs/model.md (Skeleton) describes: with a1 = a2 = a3 the second edge
+    # runs back along the first, so vl2 lies on the line vl0-vl1 and the chain cannot be smooth.
     a = 0.4
     P = np.asarray(jtongue.skeleton_paper_equations(0, 0, 0, [10, 6, 10, 1, 1, 1, 1, 1, 1],
                                                    [a, a, a, 0, 0, 0]))

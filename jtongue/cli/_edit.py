@@ -37,7 +37,7 @@ def register(subparsers) -> None:
 
 
 def handler(args: argparse.Namespace) -> int:
-    """Run ``jtongue edit``; returns the exit code (bad input raises ``ValueError``)."""
+    """Run ``jtongue edit``; returns the exit code (bad input raises ``InputError``)."""
     if args.png is not None and not str(args.png).lower().endswith(".png"):
         raise InputError(f"--png {args.png}: the picture is written as .png")
     if args.png is None:
@@ -69,7 +69,7 @@ def _display_problem() -> str | None:
 
 
 def _choose_window_backend() -> str:
-    """Switch matplotlib to a backend that opens windows, or raise ``ValueError`` saying why."""
+    """Switch matplotlib to a backend that opens windows, or raise ``InputError`` saying why."""
     problem = _display_problem()
     if problem:
         raise InputError(f"{problem}; {_HINT}")

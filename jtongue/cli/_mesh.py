@@ -59,6 +59,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     """The main job on the embedded defaults: the neutral tongue as mesh + picture, then a
     short sentence animated to an mp4 with per-frame meshes (presets are committed)."""
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"cannot write the demo into {out}: {out} is a file, not a folder")
     out.mkdir(parents=True, exist_ok=True)
     from ..geometry import Palate
     from ..model import ShapeParams
