@@ -83,7 +83,7 @@ class Calibration:
 
     @classmethod
     def from_mapping(cls, doc: Mapping[str, Any], *, source: str = "calibration") -> Calibration:
-        """Parse a sidecar document (see the module docstring); ``ValueError`` when invalid."""
+        """Parse a sidecar document (see the module docstring); ``InputError`` when invalid."""
         if not isinstance(doc, Mapping):
             raise InputError(f"{source}: calibration must be a JSON object")
         mm_per_px = _positive_number(doc, "mm_per_px", source)
@@ -141,7 +141,7 @@ class Calibration:
         return cls.from_mapping(doc, source=str(path))
 
     def check_image(self, width: int, height: int, image: str) -> None:
-        """Raise ``ValueError`` when the image size disagrees with ``image_size_px``."""
+        """Raise ``InputError`` when the image size disagrees with ``image_size_px``."""
         if self.image_size_px is not None and self.image_size_px != (width, height):
             raise InputError(
                 f"{self.source}: image_size_px {list(self.image_size_px)} does not match the "

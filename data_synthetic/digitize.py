@@ -28,7 +28,7 @@ Pipeline (scikit-image / scipy):
    if they continue its direction closely (within 37 degrees).
 5. **Choice.**  The candidates are the joined chains with at least ``min_length_mm`` of traced
    stroke.  One candidate is the curve.  With several, ``curve=K`` picks the K-th (longest
-   first) when the sidecar gives no colours; otherwise ``ValueError`` lists them (length and
+   first) when the sidecar gives no colours; otherwise ``InputError`` lists them (length and
    extent in mm).  So a black palate drawn beside a black tongue is reported, not guessed.
 6. **Sub-pixel centre line.**  Along the path the stroke's weight profile across its normal
    gives the centroid of the ink (a text label or another stroke crossing makes the profile too
@@ -794,7 +794,7 @@ def digitize(image_path: str | os.PathLike, calibration: Any = None, curve: int 
 
     Raises
     ------
-    ValueError
+    InputError
         Unreadable or empty image, no calibration (or an inconsistent one), no curve, several
         candidate curves and no ``curve``, or a ``curve`` index that does not exist.
 

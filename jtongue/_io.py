@@ -17,7 +17,7 @@ def read_json_source(source: str | os.PathLike | Mapping[str, Any], kind: str
     """A JSON document from a file path, JSON text or an already parsed mapping.
 
     Returns the document and how error messages name it (the path, or ``kind``).  Raises
-    ``ValueError`` naming the file for an unreadable file or invalid JSON.
+    ``InputError`` naming the file for an unreadable file or invalid JSON.
     """
     if isinstance(source, Mapping):
         return source, kind
@@ -43,7 +43,7 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> None:
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename.
 
-    Raises ``ValueError`` naming the path when the folder does not exist or is not writable;
+    Raises ``InputError`` naming the path when the folder does not exist or is not writable;
     nothing is left behind on failure.
     """
     path = Path(path)

@@ -460,7 +460,7 @@ def avoid_penetration(params: ShapeParams, palate: Palate, *, margin: float | No
 
     Raises
     ------
-    ValueError
+    InputError
         Outside ``jit`` only: when the tongue root lies outside the *true* palate
         (:meth:`Palate.check_tongue`), or ``teeth_step_mm`` is not positive.
     """

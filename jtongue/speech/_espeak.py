@@ -135,7 +135,7 @@ def synthesize(text: str, *, voice: str = "en-us", rate: float = 1.0) -> EspeakR
 
     Raises
     ------
-    ValueError
+    InputError
         When the library is missing, the voice is unknown or ``rate`` is out of range.
     """
     loaded = _library()

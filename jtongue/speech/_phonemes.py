@@ -249,7 +249,7 @@ def parse_label(label: str, *, alphabet: str = "auto",
 
     Raises
     ------
-    ValueError
+    InputError
         Naming the label and ``where`` and listing the inventory.
     """
     if alphabet not in ALPHABETS:

@@ -1,7 +1,7 @@
 """Readers of phoneme timing files: TSV/CSV tables, MBROLA ``.pho`` and Praat TextGrid tiers.
 
 Every reader returns a :class:`~jtongue.speech.Timeline` or raises one
-``ValueError`` that names the file, the line (or tier) and what is wrong.
+:class:`~jtongue.InputError` that names the file, the line (or tier) and what is wrong.
 """
 
 from __future__ import annotations

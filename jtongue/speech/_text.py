@@ -152,7 +152,7 @@ def from_text(text: str, *, rate: float = 1.0, backend: str = "auto", voice: str
 
     Raises
     ------
-    ValueError
+    InputError
         Empty text, a bad rate, an unknown backend, ``backend="espeak"`` without the library,
         or (fallback) a word missing from the CMU dictionary.
     """

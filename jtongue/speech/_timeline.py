@@ -75,7 +75,7 @@ class Timeline(Sequence[Segment]):
 
     Raises
     ------
-    ValueError
+    InputError
         For an empty timeline, an unknown phoneme, a non-finite time, a negative start, a
         segment with ``end <= start`` or two overlapping segments; the message names the
         segment (index, label, times) and ``source``.
