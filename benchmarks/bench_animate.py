@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 
+import _common  # noqa: F401  (jtongue.configure(): float64, as the tests run)
 import jtongue
 from jtongue.animation import DEFAULT_SPACING_MM, FrameRenderer, VideoWriter, animate, pass1
 from jtongue.coarticulation import coarticulate

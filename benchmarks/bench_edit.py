@@ -20,6 +20,7 @@ import time
 import numpy as np
 from matplotlib.backend_bases import MouseEvent
 
+import _common  # noqa: F401  (jtongue.configure(): float64, as the tests run)
 import jtongue
 from jtongue.edit import SLIDER_SPECS, ShapeTool
 

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+import _common  # noqa: F401  (jtongue.configure(): float64, as the tests run)
 import jtongue
 from jtongue._io import write_text_atomic
 from jtongue.tessellate._kernels import eval_field_and_gradient as _eval_grad

@@ -15,6 +15,7 @@ import time
 
 import numpy as np
 
+import _common  # noqa: F401  (jtongue.configure(): float64, as the tests run)
 from jtongue.coarticulation import coarticulate, default_targets, frame_times, plan
 from jtongue.speech import espeak_available, from_text
 

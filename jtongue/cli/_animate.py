@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from .._errors import InputError
-from ._speech import _positive, add_utterance_options
+from ._speech import _positive, add_utterance_options, read_utterance
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -15,25 +15,6 @@ def _size(text: str) -> tuple[int, int]:
     except ValueError:
         raise argparse.ArgumentTypeError(f"--size must be WIDTHxHEIGHT, got {text!r}") from None
     return w, h
-
-
-def _timeline(args: argparse.Namespace):
-    """(timeline, utterance or None, notes) from --text / --phonemes / --textgrid."""
-    from ..speech import from_text, read_textgrid, read_timeline
-
-    if args.text is not None:
-        utterance = from_text(args.text, rate=args.rate, backend=args.backend, voice=args.voice)
-        return utterance.timeline, utterance, list(utterance.notes)
-    path = args.phonemes or args.textgrid
-    if not Path(path).is_file():
-        raise InputError(f"phoneme file {path} does not exist")
-    if args.textgrid:
-        timeline = read_textgrid(path, tier=args.tier, alphabet=args.alphabet or "auto")
-    else:
-        timeline = read_timeline(path, alphabet=args.alphabet)
-    if args.rate != 1.0:  # a timing file is spoken faster by compressing its times
-        timeline = timeline.scaled(1.0 / args.rate)
-    return timeline, None, []
 
 
 def cmd_animate(args: argparse.Namespace) -> int:
@@ -66,10 +47,8 @@ def cmd_animate(args: argparse.Namespace) -> int:
         tracks = Tracks.from_json(args.from_tracks)
         source = str(args.from_tracks)
     else:
-        timeline, utterance, notes = _timeline(args)
+        timeline, utterance, notes, source = read_utterance(args)
         tracks = coarticulate(timeline, model=args.model, fps=args.fps, loudness=args.loudness)
-        source = f"text via {utterance.backend}" if utterance is not None else \
-            str(args.phonemes or args.textgrid)
     audio = utterance.audio if utterance is not None else None
     if args.wav and audio is None:
         raise InputError("--wav needs --text with espeak-ng installed (apt-get install "

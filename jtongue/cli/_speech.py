@@ -35,31 +35,31 @@ def _check_output(path: str | None, suffixes: tuple[str, ...], what: str) -> Non
         raise InputError(f"cannot write {what} {path}: folder {folder} does not exist")
 
 
+def read_utterance(args: argparse.Namespace):
+    """(timeline, utterance or None, notes, source) from --text / --phonemes / --textgrid."""
+    from ..speech import from_text, read_textgrid, read_timeline
+
+    if args.text is not None:
+        utterance = from_text(args.text, rate=args.rate, backend=args.backend, voice=args.voice)
+        return utterance.timeline, utterance, list(utterance.notes), f"text via {utterance.backend}"
+    path = args.phonemes or args.textgrid
+    if not Path(path).is_file():
+        raise InputError(f"phoneme file {path} does not exist")
+    if args.textgrid:
+        timeline = read_textgrid(path, tier=args.tier, alphabet=args.alphabet or "auto")
+    else:
+        timeline = read_timeline(path, alphabet=args.alphabet)
+    if args.rate != 1.0:  # a timing file is spoken faster by compressing its times
+        timeline = timeline.scaled(1.0 / args.rate)
+    return timeline, None, [], str(path)
+
+
 def cmd_speech(args: argparse.Namespace) -> int:
     """Build the timeline, run the coarticulation model and write the tracks."""
     _check_output(args.out, TRACK_SUFFIXES, "tracks")
     _check_output(args.wav, (".wav",), "audio")
     _check_output(args.timeline_out, (".tsv",), "timeline")
-    from ..speech import from_text, read_textgrid, read_timeline
-
-    notes: list[str] = []
-    utterance = None
-    if args.text is not None:
-        utterance = from_text(args.text, rate=args.rate, backend=args.backend, voice=args.voice)
-        timeline = utterance.timeline
-        notes.extend(utterance.notes)
-        source = f"text via {utterance.backend}"
-    else:
-        path = args.phonemes or args.textgrid
-        if not Path(path).is_file():
-            raise InputError(f"phoneme file {path} does not exist")
-        if args.textgrid:
-            timeline = read_textgrid(path, tier=args.tier, alphabet=args.alphabet or "auto")
-        else:
-            timeline = read_timeline(path, alphabet=args.alphabet)
-        if args.rate != 1.0:  # a timing file is spoken faster by compressing its times
-            timeline = timeline.scaled(1.0 / args.rate)
-        source = str(path)
+    timeline, utterance, notes, source = read_utterance(args)
     if args.wav and (utterance is None or utterance.audio is None):
         raise InputError("--wav needs --text with espeak-ng installed (apt-get install "
                          "espeak-ng); the dictionary fallback has no audio")

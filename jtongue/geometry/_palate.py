@@ -93,15 +93,15 @@ class Palate(eqx.Module):
         if check:
             _check_raw(center, radius, teeth_origin, teeth_up, teeth_height,
                        teeth_half_width, margin, floor_drop)
-        self.center = jnp.asarray(center, dtype=jnp.float64)
-        self.radius = jnp.asarray(radius, dtype=jnp.float64)
-        self.teeth_origin = jnp.asarray(teeth_origin, dtype=jnp.float64)
-        up = jnp.asarray(teeth_up, dtype=jnp.float64)
+        self.center = jnp.asarray(center, dtype=float)
+        self.radius = jnp.asarray(radius, dtype=float)
+        self.teeth_origin = jnp.asarray(teeth_origin, dtype=float)
+        up = jnp.asarray(teeth_up, dtype=float)
         self.teeth_up = up / jnp.linalg.norm(up)
-        self.teeth_height = jnp.asarray(teeth_height, dtype=jnp.float64)
-        self.teeth_half_width = jnp.asarray(teeth_half_width, dtype=jnp.float64)
-        self.margin = jnp.asarray(margin, dtype=jnp.float64)
-        self.floor_drop = jnp.asarray(floor_drop, dtype=jnp.float64)
+        self.teeth_height = jnp.asarray(teeth_height, dtype=float)
+        self.teeth_half_width = jnp.asarray(teeth_half_width, dtype=float)
+        self.margin = jnp.asarray(margin, dtype=float)
+        self.floor_drop = jnp.asarray(floor_drop, dtype=float)
         if check:
             self._check()
 
@@ -203,7 +203,7 @@ class Palate(eqx.Module):
         ``margin`` at each edge.  Usable under ``jit`` (the check that the margin is smaller
         than the radius only runs on concrete values).
         """
-        m = self.margin if margin is None else jnp.asarray(margin, dtype=jnp.float64)
+        m = self.margin if margin is None else jnp.asarray(margin, dtype=float)
         if not isinstance(m, jax.core.Tracer) and not isinstance(self.radius, jax.core.Tracer):
             if not (np.isfinite(float(m)) and 0 <= float(m) < float(self.radius)):
                 raise InputError(

@@ -384,7 +384,7 @@ def _leaf(value: Any):
     """A field value as float64: JAX arrays (and tracers) stay JAX arrays, anything else becomes
     a NumPy array (building parameters on the host then costs no device transfers)."""
     if isinstance(value, jax.Array):
-        return jnp.asarray(value, dtype=jnp.float64)
+        return jnp.asarray(value, dtype=float)
     out = np.array(value, dtype=np.float64)  # a copy, read-only: the pytree is immutable
     out.flags.writeable = False
     return out

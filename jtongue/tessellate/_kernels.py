@@ -53,7 +53,8 @@ def eval_field(P: np.ndarray, rho: float, pts: np.ndarray, dtype=np.float32) -> 
 def eval_field_and_gradient(P: np.ndarray, rho: float,
                             pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Field (N,) and gradient (N, 3) of the skeleton ``P`` at the (N, 3) points ``pts``, in
-    the default float precision (float64 under :func:`jtongue.configure`)."""
+    the default float precision (float64 under :func:`jtongue.configure`), returned as float64
+    arrays so that the host-side Newton steps keep their guards (``1e-300``) in either case."""
     n = len(pts)
     f, g = _field_grad_points(jnp.asarray(P), jnp.asarray(rho), _padded(pts, np.float64))
-    return np.asarray(f)[:n], np.asarray(g)[:n]
+    return np.asarray(f, np.float64)[:n], np.asarray(g, np.float64)[:n]
