@@ -6,7 +6,6 @@ from ._animate import (
     DEMO_TEXT as DEMO_TEXT,
     FRAME_MESH_FORMATS as FRAME_MESH_FORMATS,
     Animation as Animation,
-    AnimationFrame as AnimationFrame,
     ExportResult as ExportResult,
     Pass1 as Pass1,
     animate as animate,
@@ -16,6 +15,7 @@ from ._animate import (
     interpolate_params as interpolate_params,
     pass1 as pass1,
 )
+from ._frame import AnimationFrame as AnimationFrame
 from ._gltf import TONGUE_RGBA as TONGUE_RGBA, animated_glb as animated_glb
 from ._lipsync import (
     BASIC_SHAPE as BASIC_SHAPE,

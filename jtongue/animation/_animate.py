@@ -49,6 +49,7 @@ from ..geometry import Palate, correct_skeleton, project_into
 from ..model import FIELDS, ShapeParams, skeleton
 from ..speech import Timeline
 from ..tessellate import MESH_FORMATS, Mesh, tessellate
+from ._frame import AnimationFrame
 
 #: Default marching-cubes spacing of animation frames, mm (1 mm costs about twice as much).
 DEFAULT_SPACING_MM = 1.5
@@ -122,46 +123,6 @@ def pass1(params: np.ndarray, palate: Palate, *, margin: float | None = None) ->
 
 
 # ---------------------------------------------------------------------- the animation
-@dataclass(frozen=True)
-class AnimationFrame:
-    """One rendered frame.
-
-    Attributes
-    ----------
-    index : int
-    time : float, s
-        ``index / fps``.
-    params : ShapeParams
-        The parameters that were tessellated (after pass 1, and with the volume-keeping
-        ``V0`` when that is on).
-    mesh : Mesh
-        The tongue surface after pass 2 (inside the true palate).
-    aus : {AU: float}
-        Lip Action Unit intensities, 0..1.
-    segment : int
-        Index of the timeline segment sounding at ``time``.
-    phoneme : str
-        Its ARPAbet label (``PAU`` for a pause).
-    pass1_moved : bool
-        Pass 1 changed the parameters of this frame.
-    projected_vertices : int
-        Mesh vertices pass 2 projected onto the palate.
-    volume_error : float or None
-        Relative volume error of the volume-keeping solve (``None`` when it is off).
-    """
-
-    index: int
-    time: float
-    params: ShapeParams
-    mesh: Mesh
-    aus: dict[int, float]
-    segment: int
-    phoneme: str
-    pass1_moved: bool
-    projected_vertices: int
-    volume_error: float | None = None
-
-
 @dataclass(frozen=True)
 class Animation:
     """Per-frame skeletons of an utterance, ready to be tessellated (see :func:`animate`).

@@ -42,7 +42,7 @@ from ._lipsync import lip_outline, lip_shape
 if TYPE_CHECKING:
     from ..speech import Timeline
     from ..tessellate import Mesh
-    from ._animate import AnimationFrame
+    from ._frame import AnimationFrame
 
 #: Video containers written (H.264 video, AAC sound).
 VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov")
