@@ -43,6 +43,19 @@ from ._settings import (
 )
 
 
+def _checked_options(init: ShapeParams | None, free, palate: Palate | None, solver: str,
+                     tip: str, max_steps: int) -> tuple[tuple[str, ...], Palate | None]:
+    """The options :func:`fit_contour` and :func:`fit_contours` share, checked: the free
+    fields as a tuple and the palate with float64 NumPy leaves."""
+    check_solver(solver)
+    check_max_steps(max_steps)
+    check_tip(tip)
+    free = check_free(free)
+    if init is not None:
+        init.validate()
+    return free, host_palate(palate)
+
+
 @float64
 def initial_pose(contour_mm, *, base: ShapeParams | None = None,
                  fit_thickness: bool = True, tip: str = "auto") -> ShapeParams:
@@ -115,14 +128,9 @@ def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
         unknown fields, solver or tip mode, a bad step limit, prior weight or palate), with a
         message naming what is wrong.
     """
-    check_solver(solver)
-    check_max_steps(max_steps)
+    free, palate = _checked_options(init, free, palate, solver, tip, max_steps)
     check_prior_weight(prior_weight)
-    free = check_free(free)
     contour = prepare_contour(contour_mm, name=name)
-    if init is not None:
-        init.validate()
-    palate = host_palate(palate)
     track = Track(contour, tip, init)
     # initial poses from the contour keep the default (symmetric) lateral fields
     spec = _spec(free, init is None or is_symmetric(init), palate is not None)
@@ -197,18 +205,13 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
     (``XLA_FLAGS=--xla_force_host_platform_device_count=N``) run them one after another, as
     concurrent runs of these programs were seen to stall in XLA's CPU runtime (jax 0.10.2).
     """
-    check_solver(solver)
-    check_max_steps(max_steps)
-    check_tip(tip)
+    # the palate is checked here, and sent to workers as NumPy arrays
+    free, palate = _checked_options(init, free, palate, solver, tip, max_steps)
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise InputError(f"workers must be a positive integer, got {workers!r}")
     batch = list(batch)
     if not batch:
         raise InputError("batch: no contours given")
-    free = check_free(free)
-    if init is not None:
-        init.validate()
-    palate = host_palate(palate)  # checked here, and sent to workers as NumPy arrays
     options = dict(init=init, free=free, palate=palate, solver=solver, tip=tip,
                    max_steps=max_steps)
     t0 = time.perf_counter()

@@ -113,10 +113,7 @@ def other_pose(r: FitResult, alt: ShapeParams, ref: ShapeParams) -> ShapeParams 
 def better(a: FitResult, b: FitResult) -> FitResult:
     """The better of two fits of one contour (converged first, then the lower RMS), with the
     solves of both counted."""
-    best = a if (a.converged, -a.rms_mm) >= (b.converged, -b.rms_mm) else b
-    best.starts = a.starts + b.starts
-    best.seconds = a.seconds + b.seconds
-    return best
+    return _counted(a if (a.converged, -a.rms_mm) >= (b.converged, -b.rms_mm) else b, a, b)
 
 
 def wants_tip_retry(r: FitResult, contour: Contour, seen: bool = True) -> bool:
@@ -141,9 +138,13 @@ def tip_choice(as_read: FitResult, other: FitResult) -> FitResult:
     the contour clearly better (see :data:`TIP_SWITCH_FACTOR`), with the solves of both
     counted."""
     switch = other.converged and TIP_SWITCH_FACTOR * other.rms_mm < as_read.rms_mm
-    best = other if switch else as_read
-    best.starts = as_read.starts + other.starts
-    best.seconds = as_read.seconds + other.seconds
+    return _counted(other if switch else as_read, as_read, other)
+
+
+def _counted(best: FitResult, a: FitResult, b: FitResult) -> FitResult:
+    """``best`` (one of ``a``, ``b``) with the solves and time of both counted."""
+    best.starts = a.starts + b.starts
+    best.seconds = a.seconds + b.seconds
     return best
 
 

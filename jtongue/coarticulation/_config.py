@@ -243,20 +243,16 @@ class CoarticulationConfig:
         if not 0 < self.hold_fraction < 1:
             raise InputError(f"CoarticulationConfig.hold_fraction must be in (0, 1), got "
                              f"{self.hold_fraction}")
-        for name in ("au_contraction_s", "au_relaxation_s"):
+        for name, keys, what in (("au_contraction_s", AUS, "AU(s)"),
+                                 ("au_relaxation_s", AUS, "AU(s)"),
+                                 ("tongue_group_s", GROUPS, "group(s)"),
+                                 ("cm_tongue_theta_scale", GROUPS, "group(s)")):
             table = getattr(self, name)
-            missing = sorted(set(AUS) - set(table))
+            missing = sorted(set(keys) - set(table))
             if missing:
-                raise InputError(f"CoarticulationConfig.{name} lacks AU(s) {missing}")
-            for au, v in table.items():
-                _check(f"{name}[{au}]", v, lo=0.0, strict=True)
-        for name in ("tongue_group_s", "cm_tongue_theta_scale"):
-            table = getattr(self, name)
-            missing = sorted(set(GROUPS) - set(table))
-            if missing:
-                raise InputError(f"CoarticulationConfig.{name} lacks group(s) {missing}")
-            for g, v in table.items():
-                _check(f"{name}[{g}]", v, lo=0.0, strict=True)
+                raise InputError(f"CoarticulationConfig.{name} lacks {what} {missing}")
+            for key, v in table.items():
+                _check(f"{name}[{key}]", v, lo=0.0, strict=True)
         if len(self.tongue_point_s) != 4:
             raise InputError("CoarticulationConfig.tongue_point_s must hold 4 times (vl0..vl3), "
                              f"got {self.tongue_point_s!r}")
