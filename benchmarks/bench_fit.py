@@ -26,7 +26,6 @@ import fitting
 import jtongue
 from _common import ROOT, table, timeit
 from fitting._contour import prepare_contour
-from fitting._outline import RAY_COUNTS
 from fitting._problem import fit_polyline, tip_is_visible
 from fitting._settings import (
     _PRIOR_SIGMA,
@@ -36,6 +35,7 @@ from fitting._settings import (
     EXTENT_SOFTNESS_MM,
     PRIOR_WEIGHT,
 )
+from jtongue.geometry._outline import RAY_COUNTS
 from jtongue.model import FIELDS, POSITIVE_FIELDS
 
 import numpy_reference as ref

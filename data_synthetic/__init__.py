@@ -10,6 +10,7 @@
   with details); :func:`curve_distance` compares a contour with its ground truth.
 """
 
+from . import maeda as maeda
 from .calibration import Calibration, sidecar_path
 from .dataset import IMAGE_NAMES, dataset_path, load_truth, write_dataset
 from .degrade import Degradation, random_degradation
@@ -31,6 +32,7 @@ __all__ = [
     "dataset_path",
     "digitize",
     "load_truth",
+    "maeda",
     "model_contour",
     "point_to_polyline",
     "random_degradation",

@@ -15,7 +15,9 @@ from types import ModuleType
 
 import jax
 
-from . import _outline, _problem, _programs, _settings
+from jtongue.geometry import _outline
+
+from . import _problem, _programs, _settings
 from ._problem import _Problem, _Spec
 from ._programs import OUTPUT_TREEDEF, SolveOutput, _solve, _solve_batch, _solve_queue
 
@@ -92,18 +94,12 @@ def _export(flat, leaves):
     raise RuntimeError("could not export the fit program")  # pragma: no cover
 
 
-def _compile_program(kind: str, spec: _Spec, prob, solver_name: str, max_steps: int | None,
-                     key):
-    """Compile the fit program, from a serialized export when one exists."""
-    leaves, treedef = jax.tree_util.tree_flatten(prob)
-    fn = _PROGRAMS[kind]
-
-    def flat(*xs):
-        out = fn(spec, jax.tree_util.tree_unflatten(treedef, xs), solver_name, max_steps)
-        # the leaves only: an export keeps no custom pytree types
-        return tuple(jax.tree_util.tree_leaves(out))
-
-    path = _export_path(key)
+def compile_exported(flat, leaves, key, extra_sources: tuple[Path, ...] = ()):
+    """Compile the program ``flat(*leaves) -> tuple of arrays``, from a serialized export when
+    one exists for ``key`` (and the sources it is traced from; ``extra_sources``: files besides
+    :func:`_traced_sources`), else tracing and exporting it.  Tracing a fit program costs
+    seconds, loading its export milliseconds."""
+    path = _export_path((key, tuple(_file_digest(f) for f in extra_sources)))
     exported = None
     if path is not None and path.exists():
         try:
@@ -121,9 +117,29 @@ def _compile_program(kind: str, spec: _Spec, prob, solver_name: str, max_steps: 
                 pass
     lowered = jax.jit(exported.call).lower(*leaves)
     try:
-        exe = lowered.compile(COMPILER_OPTIONS)
+        return lowered.compile(COMPILER_OPTIONS)
     except Exception:  # pragma: no cover - an XLA build without these options
-        exe = lowered.compile()
+        return lowered.compile()
+
+
+def _file_digest(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+
+
+def _compile_program(kind: str, spec: _Spec, prob, solver_name: str, max_steps: int | None,
+                     key):
+    """Compile the fit program, from a serialized export when one exists."""
+    leaves, treedef = jax.tree_util.tree_flatten(prob)
+    fn = _PROGRAMS[kind]
+
+    def flat(*xs):
+        out = fn(spec, jax.tree_util.tree_unflatten(treedef, xs), solver_name, max_steps)
+        # the leaves only: an export keeps no custom pytree types
+        return tuple(jax.tree_util.tree_leaves(out))
+
+    exe = compile_exported(flat, leaves, key)
     return lambda p: jax.tree_util.tree_unflatten(OUTPUT_TREEDEF,
                                                   exe(*jax.tree_util.tree_leaves(p)))
 

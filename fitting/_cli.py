@@ -36,15 +36,17 @@ def cmd_fit(args: argparse.Namespace) -> int:
     _check_out(args.out, (".json",), "the params file")
     _check_out(args.plot, (".png",), "the plot")
     from jtongue._io import write_text_atomic
-    from jtongue.geometry import Palate
+    from jtongue.geometry import Palate, read_palate_csv
 
     from . import fit_contour, fit_contours
     from .io import read_contour
 
+    # --palate alone: the default palate; --palate FILE.csv: a speaker's traced outline
+    palate = (None if args.palate is None else
+              Palate.default() if args.palate is True else read_palate_csv(args.palate))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         frames = read_contour(args.contour, curve=args.curve)
-        palate = Palate.default() if args.palate else None
         if list(frames) == [None]:
             results = {None: fit_contour(frames[None], free=args.free, palate=palate,
                                          solver=args.solver, tip=args.tip, name=args.contour)}
@@ -120,8 +122,10 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--solver", default="levenberg-marquardt",
                    choices=["levenberg-marquardt", "gauss-newton", "bfgs"])
-    p.add_argument("--palate", action="store_true",
-                   help="keep the outline inside the default palate (contour in its frame)")
+    p.add_argument("--palate", nargs="?", const=True, metavar="PALATE.csv",
+                   help="keep the outline inside a palate (contour in its frame): the default "
+                        "one, or a speaker's traced outline (CSV with x_mm,y_mm and optionally "
+                        "landmark columns)")
     p.add_argument("--curve", type=int, help="which curve of an overlay image (1-7)")
     p.add_argument("--tip", default="auto", choices=["auto", "visible", "missing"],
                    help="whether the contour reaches the tip (default: read from its end, "

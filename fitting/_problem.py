@@ -35,6 +35,7 @@ from jaxtyping import Array, Bool, Float
 from jtongue import InputError
 from jtongue._padding import bucket
 from jtongue.geometry import Palate
+from jtongue.geometry._outline import N_RAYS, _lift, outline_points, polyline_signed_distance
 from jtongue.model import (
     DEFAULT_TOPOLOGY,
     FIELDS,
@@ -49,7 +50,6 @@ from jtongue.model import (
 
 from ._contour import Contour, extend_ends
 from ._init import tip_reached
-from ._outline import N_RAYS, _lift, outline_points, polyline_signed_distance
 from ._settings import (
     _PRIOR_SIGMA,
     _PROJECTION_EXIT_MM,
@@ -185,18 +185,10 @@ def _palate_excess(pal: Palate, pts2: jnp.ndarray) -> jnp.ndarray:
     As :meth:`Palate.sphere_excess` and :meth:`Palate.teeth_excess` in z = 0 (so within the
     strip's half width), with a finite value (-1e3) outside either bound, which keeps the
     penalty's derivatives finite.  The palate is the one given: its ``margin`` only says how
-    far :meth:`Palate.virtual` shrinks it, and is not applied here.
+    far :meth:`Palate.virtual` shrinks it, and is not applied here.  Either kind of palate
+    (:meth:`Palate.midsagittal_excess`).
     """
-    c, r = pal.center, pal.radius
-    o, up, h = pal.teeth_origin, pal.teeth_up[:2], pal.teeth_height
-    d = jnp.sqrt(jnp.sum((pts2 - c[:2]) ** 2, -1) + c[2] ** 2)
-    dome = jnp.where(pts2[:, 1] > c[1] - pal.floor_drop, d - r, -1e3)
-    normal = jnp.array([-up[1], up[0]])  # into the mouth
-    rel = pts2 - o[:2]
-    along = rel @ up
-    depth = -(rel @ normal)
-    teeth = jnp.where((along >= 0) & (along <= h), depth, -1e3)
-    return jnp.maximum(dome, teeth)
+    return pal.midsagittal_excess(pts2)
 
 
 def _surface_distance(P, rho, V0, pts2, steps: int = _PROJECTION_STEPS,
@@ -235,8 +227,12 @@ def _surface_distance(P, rho, V0, pts2, steps: int = _PROJECTION_STEPS,
 
 
 def _pieces(u, spec: _Spec, prob: _Problem):
-    vec = _vector(spec, prob, u)
-    params = ShapeParams.from_vector(vec)
+    return _pieces_of(ShapeParams.from_vector(_vector(spec, prob, u)), spec, prob)
+
+
+def _pieces_of(params: ShapeParams, spec: _Spec, prob: _Problem):
+    """The fit's pieces for ``params``: the parameters, the model's dorsal outline, the target
+    and model distances, the extent mask and the ray residuals."""
     # The skeleton and thickness as computed arrays: without the barrier XLA recomputes the
     # skeleton's trigonometry inside every fused consumer (a program several times larger).
     P, rho, V0 = jax.lax.optimization_barrier((skeleton(params), params.rho, params.V0))
@@ -261,23 +257,33 @@ def _pieces(u, spec: _Spec, prob: _Problem):
     return params, outline, d_t, d_m, inside, ray_res
 
 
+def data_residuals(prob: _Problem, d_t, d_m, inside):
+    """The two-sided data residuals: target -> model weighted by arc length, model -> target
+    within the target's extent (each part's squares sum to its mean squared distance)."""
+    wt = prob.target_w / jnp.sum(prob.target_w)
+    wm = inside / jnp.maximum(jnp.sum(inside), 1.0)
+    return d_t * jnp.sqrt(wt), d_m * jnp.sqrt(wm)
+
+
+def palate_residuals(prob: _Problem, outline):
+    """The smooth penalty on outline points outside the palate (zero well inside)."""
+    ex = _palate_excess(prob.palate, outline)
+    pen = PALATE_SOFTNESS_MM * jax.nn.softplus(ex / PALATE_SOFTNESS_MM)
+    return PALATE_WEIGHT * pen / math.sqrt(N_RAYS)
+
+
 def _residuals_and_pieces(u, args):
     """The fit's residual vector and, as the solver's aux, the pieces the result reports
     (outline, target and model distances, extent mask, ray residuals)."""
     spec, prob = args
     params, outline, d_t, d_m, inside, ray_res = _pieces(u, spec, prob)
-    wt = prob.target_w / jnp.sum(prob.target_w)
-    r_t = d_t * jnp.sqrt(wt)
-    wm = inside / jnp.maximum(jnp.sum(inside), 1.0)
-    r_m = d_m * jnp.sqrt(wm)
+    r_t, r_m = data_residuals(prob, d_t, d_m, inside)
     z = prob.z0 + jnp.asarray(spec.scale) * u
     r_prior = (prob.prior_weight * jnp.asarray(spec.prior) * (z - prob.z_neutral)
                / jnp.asarray(spec.scale) * 0.3)
     parts = [r_t, r_m, r_prior]
     if spec.palate:
-        ex = _palate_excess(prob.palate, outline)
-        pen = PALATE_SOFTNESS_MM * jax.nn.softplus(ex / PALATE_SOFTNESS_MM)
-        parts.append(PALATE_WEIGHT * pen / math.sqrt(N_RAYS))
+        parts.append(palate_residuals(prob, outline))
     return jnp.concatenate(parts), (outline, d_t, d_m, inside, ray_res)
 
 

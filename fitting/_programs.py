@@ -25,9 +25,9 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
+from jtongue.geometry._outline import _lift
 from jtongue.model import ShapeParams, field_from_skeleton_compact, skeleton
 
-from ._outline import _lift
 from ._problem import _Problem, _residuals, _residuals_and_pieces, _Spec, _surface_distance, _vector
 from ._settings import QUEUE_LANES
 

@@ -8,10 +8,10 @@ from typing import Any
 
 import numpy as np
 
+from jtongue.geometry._outline import RAY_TOL_MM
 from jtongue.model import ShapeParams, host_params, host_vector
 
 from ._contour import Contour
-from ._outline import RAY_TOL_MM
 from ._problem import _Spec
 from ._programs import SolveOutput
 from ._settings import PROJECTION_TOL_MM

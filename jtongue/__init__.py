@@ -24,6 +24,7 @@ from .geometry import (
     penetration_penalty as penetration_penalty,
     penetration_residuals as penetration_residuals,
     project_into as project_into,
+    read_palate_csv as read_palate_csv,
     sagittal_section as sagittal_section,
     solve_volume as solve_volume,
     surface_margin as surface_margin,

@@ -285,11 +285,15 @@ ALLOWED = {
     "geometry._palate": {"jtongue.model"},
     "jtongue.tessellate": {"jtongue.model"},
     "jtongue.geometry": {"jtongue.model", "jtongue.tessellate", "geometry._palate"},
-    "jtongue.presets": {"jtongue.model"},
     "jtongue.render": {"jtongue.model", "jtongue.tessellate", "jtongue.geometry",
                        "geometry._palate"},
     "jtongue.speech": set(),
 }
+#: A speaker (anatomy, poses, palate, constrictions) builds on the model's geometry; the
+#: presets are one speaker.
+ALLOWED["jtongue.speaker"] = {"jtongue.model", "jtongue.tessellate", "jtongue.geometry",
+                              "geometry._palate"}
+ALLOWED["jtongue.presets"] = ALLOWED["jtongue.speaker"] | {"jtongue.speaker"}
 ALLOWED["jtongue.coarticulation"] = (
     ALLOWED["jtongue.render"] | {"jtongue.render", "jtongue.speech", "jtongue.presets"})
 ALLOWED["jtongue.animation"] = ALLOWED["jtongue.coarticulation"] | {"jtongue.coarticulation"}

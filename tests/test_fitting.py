@@ -567,7 +567,7 @@ def test_two_pass_nearest_segment_search_equals_the_exhaustive_one():
     import jax
     import jax.numpy as jnp
 
-    from fitting import _outline
+    from jtongue.geometry import _outline
 
     s = np.arange(0.0, 130.0, 0.5)
     radius = 30.0 - 0.15 * s  # curvature rising towards the end, like a tip

@@ -34,7 +34,7 @@ from matplotlib.patches import PathPatch, Polygon, Rectangle
 from matplotlib.path import Path as MplPath
 
 from .._errors import InputError
-from ..geometry import Palate
+from ..geometry import LATERAL_KNEE, Palate, lateral_drop
 from ..model import skeleton
 from ..render import PALATE_COLOR, TEETH_COLOR, TONGUE_EDGE, TONGUE_FACE
 from ._lipsync import lip_outline, lip_shape
@@ -287,6 +287,9 @@ class FrameRenderer:
         if extent is not None:
             e = np.asarray(extent, dtype=float).reshape(2, 3)
             box = np.stack([np.minimum(box[0], e[0]), np.maximum(box[1], e[1])])
+        if palate.kind == "outline":  # a traced palate may reach beyond the default frame
+            lo, hi = palate.view_box()
+            box = np.stack([np.minimum(box[0], lo), np.maximum(box[1], hi)])
         self._box = box
         w, h = self.size
         self.dpi = dpi if dpi is not None else 100.0 * h / 540.0
@@ -325,8 +328,9 @@ class FrameRenderer:
         ax.set_title("midsagittal section", fontsize=9)
         out = self.palate.sagittal_outline()
         ax.plot(*out["dome"].T, color=PALATE_COLOR, lw=2.0, zorder=3)
-        ax.fill(*out["teeth"].T, facecolor=TEETH_COLOR, edgecolor=PALATE_COLOR, lw=1.0,
-                zorder=4)
+        if len(out["teeth"]):  # a traced palate may stop short of the incisor
+            ax.fill(*out["teeth"].T, facecolor=TEETH_COLOR, edgecolor=PALATE_COLOR, lw=1.0,
+                    zorder=4)
         self._tongue_sec = PathPatch(_loops_path([]), facecolor=TONGUE_FACE,
                                      edgecolor=TONGUE_EDGE, lw=1.3, zorder=2)
         ax.add_patch(self._tongue_sec)
@@ -357,24 +361,38 @@ class FrameRenderer:
         self._surf = GouraudTriangles()
         self._surf.set_zorder(2)
         ax.add_artist(self._surf)
-        c, r = np.asarray(self.palate.center), float(self.palate.radius)
+        for line, alpha in self._palate_lines():
+            ax.plot(*self._camera.project(line).T, color=PALATE_COLOR, lw=0.7, alpha=alpha,
+                    zorder=3)
+        self._info = ax.text(0.02, 0.04, "", transform=ax.transAxes, fontsize=7, color="0.35")
+        self._ax3d = ax
+
+    def _palate_lines(self) -> list[tuple[np.ndarray, float]]:
+        """3-D polylines (mm) that sketch the palate in the 3-D panel, with their alpha."""
+        pal = self.palate
+        if pal.kind == "outline":
+            # The midsagittal outline and the vault's coronal arcs at the landmarks.
+            out = pal.sagittal_outline()["dome"]
+            lines = [(np.column_stack([out, np.zeros(len(out))]), 0.5)]
+            R = float(pal.lateral_radius)
+            z = np.linspace(-LATERAL_KNEE * R, LATERAL_KNEE * R, 31)
+            d = np.asarray(lateral_drop(z, R))
+            for name in ("alveolar", "palatal", "velar"):
+                p, n = pal.landmarks[name], pal.landmark_normal(name)
+                lines.append((np.column_stack([p[0] + d * n[0], p[1] + d * n[1], z]), 0.5))
+            return lines
+        c, r = np.asarray(pal.center), float(pal.radius)
         a = np.linspace(0.0, np.pi, 40)
         # The dome's outline: its midsagittal arc and its rim.
         rim = np.linspace(0.0, 2.0 * np.pi, 80)
-        for arc in (np.column_stack([c[0] + r * np.cos(a), c[1] + r * np.sin(a),
-                                     np.zeros_like(a)]),
-                    np.column_stack([c[0] + r * np.cos(rim), np.full_like(rim, c[1]),
-                                     c[2] + r * np.sin(rim)])):
-            ax.plot(*self._camera.project(arc).T, color=PALATE_COLOR, lw=0.7, alpha=0.5,
-                    zorder=3)
-        o, u = np.asarray(self.palate.teeth_origin), np.asarray(self.palate.teeth_up)
-        hw, th = float(self.palate.teeth_half_width), float(self.palate.teeth_height)
-        corners = np.array([o + [0, 0, -hw], o + [0, 0, hw], o + th * u + [0, 0, hw],
-                            o + th * u + [0, 0, -hw], o + [0, 0, -hw]])
-        ax.plot(*self._camera.project(corners).T, color=PALATE_COLOR, lw=0.7, alpha=0.55,
-                zorder=3)
-        self._info = ax.text(0.02, 0.04, "", transform=ax.transAxes, fontsize=7, color="0.35")
-        self._ax3d = ax
+        o, u = np.asarray(pal.teeth_origin), np.asarray(pal.teeth_up)
+        hw, th = float(pal.teeth_half_width), float(pal.teeth_height)
+        return [(np.column_stack([c[0] + r * np.cos(a), c[1] + r * np.sin(a),
+                                  np.zeros_like(a)]), 0.5),
+                (np.column_stack([c[0] + r * np.cos(rim), np.full_like(rim, c[1]),
+                                  c[2] + r * np.sin(rim)]), 0.5),
+                (np.array([o + [0, 0, -hw], o + [0, 0, hw], o + th * u + [0, 0, hw],
+                           o + th * u + [0, 0, -hw], o + [0, 0, -hw]]), 0.55)]
 
     def _build_frontal(self) -> None:
         ax = self._axes([0.58, 0.03, 0.38, 0.37], _FRONTAL_LIMITS)

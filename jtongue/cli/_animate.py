@@ -6,7 +6,8 @@ import argparse
 from pathlib import Path
 
 from .._errors import InputError
-from ._speech import _positive, add_utterance_options, read_utterance
+from ._mesh import add_palate_option
+from ._speech import _positive, add_utterance_options, palate_targets, read_utterance
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -38,6 +39,8 @@ def cmd_animate(args: argparse.Namespace) -> int:
         raise InputError("nothing to write: --no-video needs --meshes, --tracks, --rhubarb, "
                          "--visemes or --wav")
 
+    targets = palate_targets(args.palate)  # a bad palate file fails before any work
+    palate = None if targets is None else targets.palate
     from ..animation import animate, export
     from ..coarticulation import Tracks, coarticulate
 
@@ -48,13 +51,15 @@ def cmd_animate(args: argparse.Namespace) -> int:
         source = str(args.from_tracks)
     else:
         timeline, utterance, notes, source = read_utterance(args)
-        tracks = coarticulate(timeline, model=args.model, fps=args.fps, loudness=args.loudness)
+        tracks = coarticulate(timeline, model=args.model, fps=args.fps, loudness=args.loudness,
+                              targets=targets)
     audio = utterance.audio if utterance is not None else None
     if args.wav and audio is None:
         raise InputError("--wav needs --text with espeak-ng installed (apt-get install "
                          "espeak-ng); the dictionary fallback has no audio")
     wav = utterance.wav_bytes() if audio is not None and not args.no_audio else None
-    anim = animate(tracks, fps=args.fps, spacing_mm=args.spacing, keep_volume=args.keep_volume)
+    anim = animate(tracks, fps=args.fps, spacing_mm=args.spacing, keep_volume=args.keep_volume,
+                   palate=palate)
     result = export(anim, video=video, meshes=args.meshes, mesh_format=args.mesh_format,
                     tracks=args.tracks, rhubarb=args.rhubarb, visemes=args.visemes,
                     audio_wav=wav, size=size, title=args.text,
@@ -96,6 +101,7 @@ def register(sub) -> None:
     src.add_argument("--from-tracks", metavar="FILE.json",
                      help="tracks written by 'jtongue speech' or --tracks")
     p.add_argument("--out", metavar="VIDEO", help="video file: .mp4, .mkv or .mov")
+    add_palate_option(p, "for the contacts, penetration avoidance and the video")
     p.add_argument("--meshes", metavar="DIR|FILE.glb",
                    help="per-frame meshes: a folder (frame_NNNN.obj, ...) or one animated .glb")
     p.add_argument("--mesh-format", default="obj", choices=["obj", "ply", "stl", "glb"],

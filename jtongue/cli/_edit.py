@@ -7,6 +7,7 @@ import os
 import sys
 
 from .._errors import InputError
+from ._mesh import add_palate_option, load_palate
 
 #: Interactive matplotlib backends tried, in order, when none was chosen yet.
 WINDOW_BACKENDS = ("QtAgg", "GTK4Agg", "GTK3Agg", "TkAgg", "WXAgg", "MacOSX")
@@ -33,6 +34,7 @@ def register(subparsers) -> None:
                        help="start from a preset: neutral or a vowel (IY IH EH AE AA UH UW)")
     p.add_argument("--png", metavar="FILE.png",
                    help="render the tool once to this PNG and exit (no window needed)")
+    add_palate_option(p, "drawn and used by penetration avoidance")
     p.set_defaults(func=handler)
 
 
@@ -40,6 +42,7 @@ def handler(args: argparse.Namespace) -> int:
     """Run ``jtongue edit``; returns the exit code (bad input raises ``InputError``)."""
     if args.png is not None and not str(args.png).lower().endswith(".png"):
         raise InputError(f"--png {args.png}: the picture is written as .png")
+    palate = load_palate(args.palate)  # a bad file fails before a window opens
     if args.png is None:
         _choose_window_backend()  # before anything imports jtongue.render (which picks Agg)
     from ..edit import ShapeEditor, ShapeTool
@@ -51,11 +54,11 @@ def handler(args: argparse.Namespace) -> int:
     elif args.preset is not None:
         params = ShapeEditor().apply_preset(args.preset)
     if args.png is not None:
-        tool = ShapeTool(params, headless=True, params_path=args.params)
+        tool = ShapeTool(params, palate=palate, headless=True, params_path=args.params)
         path = tool.savefig(args.png)
         print(path)
         return 0
-    tool = ShapeTool(params, headless=False, params_path=args.params)
+    tool = ShapeTool(params, palate=palate, headless=False, params_path=args.params)
     tool.show()
     return 0
 

@@ -18,6 +18,21 @@ def _load_params(path: str | None):
     return ShapeParams.from_json(Path(path))
 
 
+def add_palate_option(p: argparse.ArgumentParser, what: str) -> None:
+    """The ``--palate PALATE.csv`` option: a speaker's own palate instead of the default."""
+    p.add_argument("--palate", metavar="PALATE.csv",
+                   help="the speaker's own palate, a traced midsagittal outline (CSV with "
+                        f"x_mm,y_mm and optionally landmark columns), {what} (default: the "
+                        "default palate)")
+
+
+def load_palate(path: str | None):
+    """The palate of ``--palate`` (:func:`jtongue.geometry.read_palate_csv`), or the default."""
+    from ..geometry import Palate, read_palate_csv
+
+    return Palate.default() if path is None else read_palate_csv(path)
+
+
 def _check_outputs(*paths: str | None) -> None:
     from ..tessellate import MESH_FORMATS
 
@@ -41,7 +56,7 @@ def cmd_mesh(args: argparse.Namespace) -> int:
     """Tessellate one parameter set and write the mesh (and optionally a picture)."""
     _check_outputs(args.out, args.png)
     params = _load_params(args.params)
-    from ..geometry import Palate
+    palate = load_palate(args.palate)  # read (and checked) before any work
     from ..tessellate import tessellate
 
     mesh = tessellate(params, method=args.method, spacing_mm=args.spacing)
@@ -49,7 +64,7 @@ def cmd_mesh(args: argparse.Namespace) -> int:
     if args.png:
         from ..render import render_views
 
-        render_views(params, mesh, args.png, Palate.default())
+        render_views(params, mesh, args.png, palate)
     print(f"wrote {args.out}: {len(mesh.vertices)} vertices, {len(mesh.faces)} faces, "
           f"volume {mesh.volume / 1000:.2f} cm^3" + (f"; picture {args.png}" if args.png else ""))
     return 0
@@ -92,6 +107,7 @@ def register(sub) -> None:
     p.add_argument("--method", default="marching_cubes", choices=["marching_cubes", "shrinkwrap"])
     p.add_argument("--spacing", type=float, default=1.0, metavar="MM",
                    help="marching-cubes grid spacing in mm (default 1)")
+    add_palate_option(p, "drawn in the --png picture")
     p.set_defaults(func=cmd_mesh)
     d = sub.add_parser("demo", help="run the main job on the embedded defaults")
     d.add_argument("--out", default="out", help="output folder (default: out)")

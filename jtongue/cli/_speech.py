@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 from .._errors import InputError
+from ._mesh import add_palate_option, load_palate
 
 TRACK_SUFFIXES = (".json", ".csv")
 
@@ -54,11 +55,21 @@ def read_utterance(args: argparse.Namespace):
     return timeline, None, [], str(path)
 
 
+def palate_targets(path: str | None):
+    """Tongue targets for the palate of ``--palate`` (None: the cached default targets)."""
+    if path is None:
+        return None
+    from ..coarticulation import TongueTargets
+
+    return TongueTargets(palate=load_palate(path))
+
+
 def cmd_speech(args: argparse.Namespace) -> int:
     """Build the timeline, run the coarticulation model and write the tracks."""
     _check_output(args.out, TRACK_SUFFIXES, "tracks")
     _check_output(args.wav, (".wav",), "audio")
     _check_output(args.timeline_out, (".tsv",), "timeline")
+    targets = palate_targets(args.palate)  # a bad palate file fails before any work
     timeline, utterance, notes, source = read_utterance(args)
     if args.wav and (utterance is None or utterance.audio is None):
         raise InputError("--wav needs --text with espeak-ng installed (apt-get install "
@@ -66,7 +77,8 @@ def cmd_speech(args: argparse.Namespace) -> int:
 
     from ..coarticulation import coarticulate
 
-    tracks = coarticulate(timeline, model=args.model, fps=args.fps, loudness=args.loudness)
+    tracks = coarticulate(timeline, model=args.model, fps=args.fps, loudness=args.loudness,
+                          targets=targets)
     tracks.save(args.out)
     written = [args.out]
     if args.wav:
@@ -120,6 +132,7 @@ def register(sub) -> None:
                     "and per frame, from text (espeak-ng, or the CMU dictionary fallback), a "
                     "phoneme table/.pho file or a Praat TextGrid.")
     add_utterance_options(p)
+    add_palate_option(p, "the consonants' contact geometry")
     p.add_argument("--out", required=True, help="tracks file: .json (key-frames + frames) or "
                    ".csv (frames)")
     p.add_argument("--wav", metavar="FILE.wav", help="also write espeak-ng's audio")

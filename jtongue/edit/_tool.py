@@ -288,12 +288,26 @@ def is_interactive_backend(name: str | None = None) -> bool:
 
 def _view_limits(palate: Palate) -> tuple[tuple[float, float], tuple[float, float], float]:
     """Fixed x / y limits (mm) of the sagittal view and half-width of the 3-D box."""
+    if palate.kind == "outline":
+        lo, hi = palate.view_box()
+        x = (min(lo[0], -80.0) - 10.0, hi[0] + 12.0)
+        y = (min(lo[1], -60.0) - 10.0, hi[1] + 8.0)
+        return x, y, max(0.5 * (hi[0] - lo[0]), 40.0)
     c = np.asarray(palate.center)
     r = float(palate.radius)
     teeth = np.asarray(palate.teeth_origin)
     x = (min(c[0] - r, -80.0) - 10.0, max(c[0] + r, teeth[0]) + 12.0)
     y = (min(c[1] - r, -60.0) - 10.0, c[1] + r + 8.0)
     return x, y, max(r, 40.0)
+
+
+def _view_centre(palate: Palate) -> np.ndarray:
+    """Centre (mm) about which the 3-D box is placed: the sphere's, or for a traced palate the
+    point as far below its top as the default dome's centre lies below its top."""
+    if palate.kind == "sphere":
+        return np.asarray(palate.center)
+    lo, hi = palate.view_box()
+    return np.array([0.5 * (lo[0] + hi[0]), hi[1] - 37.0, 0.0])
 
 
 class ShapeTool:
@@ -402,14 +416,11 @@ class ShapeTool:
                                             label="outside virtual palate", zorder=5,
                                             animated=self.blit)
         self.ax_3d = fig.add_axes((0.475, 0.40, 0.30, 0.56), projection="3d")
-        c = np.asarray(pal.center)
+        c = _view_centre(pal)
         # A fixed cube (x, z, y centre and half-size): the camera does not jump between shapes.
         self._box = (c[0] - 0.2 * half, c[2], c[1] - 0.35 * half, 1.15 * half)
-        r = float(pal.radius)
-        u, w = np.meshgrid(np.linspace(0, np.pi, 19), np.linspace(0, np.pi, 13))
-        self.ax_3d.plot_wireframe(c[0] + r * np.cos(u) * np.sin(w), c[2] + r * np.cos(w),
-                                  c[1] + r * np.sin(u) * np.sin(w), color=PALATE_COLOR,
-                                  lw=0.3, alpha=0.5)
+        xs, ys, zs = pal.wireframe()  # the dome, or a traced palate's vault
+        self.ax_3d.plot_wireframe(xs, zs, ys, color=PALATE_COLOR, lw=0.3, alpha=0.5)
         self.ax_3d.view_init(elev=20, azim=-60)
         # The status lives in an axes, not on the figure, so that savefig draws it while it
         # is an animated (blitted) artist.

@@ -2,7 +2,16 @@
 avoidance (paper §5) and volume.
 """
 
-from ._palate import Palate as Palate
+from ._palate import (
+    LANDMARKS as LANDMARKS,
+    LATERAL_KNEE as LATERAL_KNEE,
+    LATERAL_RADIUS_MM as LATERAL_RADIUS_MM,
+    OUTLINE_POINTS as OUTLINE_POINTS,
+    UNBOUNDED_MM as UNBOUNDED_MM,
+    Palate as Palate,
+    lateral_drop as lateral_drop,
+    read_palate_csv as read_palate_csv,
+)
 from ._penetration import (
     INSIDE_TOL_MM as INSIDE_TOL_MM,
     MARGIN_PER_OFFSET as MARGIN_PER_OFFSET,

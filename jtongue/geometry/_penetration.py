@@ -26,6 +26,21 @@ Two passes, as in the paper:
 * **Pass 2** (:func:`project_into`, :func:`project_points`) projects the mesh vertices still
   outside the *true* palate onto it: radially onto the dome, along the normal onto the teeth.
 
+An **outline palate** (:meth:`Palate.from_contour`, a speaker's own) has one boundary instead of
+dome and teeth (the incisor is part of the outline), and no closed form for the turns:
+
+* pass 1: a median vertex outside the virtual palate is turned about its neighbour towards the
+  root, as for the dome, by the smaller of the two turns that bring it onto the boundary,
+  found by sampling :data:`TURN_SAMPLES` turns each way (the first inside one brackets the
+  boundary) and :data:`TURN_BISECTIONS` bisection steps on :meth:`Palate.excess`; the vertex
+  ends on the inside end of the bracket, within ~1e-12 mm of the boundary.  There is no teeth
+  pass; a lateral vertex is turned in its coronal plane by the same search.
+* pass 2: a vertex outside is moved by Newton steps on the excess along its gradient (the
+  outline's normal at the foot and the vault's slope in z), :data:`PROJECTION_STEPS` times.
+
+Each path is chosen when the palate is traced (its kind is part of the pytree structure), so
+the sphere palate's code and results are those of the sphere alone.
+
 :func:`penetration_residuals` / :func:`penetration_penalty` are a smooth version of the pass-1
 test for least-squares fitting: exactly zero inside the virtual palate, growing like the
 penetration depth outside it (a C1 hinge), with finite gradients everywhere.
@@ -47,12 +62,15 @@ from .._errors import InputError
 from .._padding import bucket
 from ..model import FIELDS, LATERAL_PARENT, LATERAL_SIDE, ShapeParams, median_directions, skeleton
 from ..tessellate import Mesh
-from ._palate import Palate
 
-#: Virtual-palate margin per mm of surface offset ``rho / V0``.  Measured: over random tongues
-#: pushed into the palate, corrected by pass 1 and tessellated at 1 mm, the surface reaches
-#: 1.00-1.11 offsets beyond the virtual dome and teeth (docs/penetration.md); 1.15 leaves room.
-MARGIN_PER_OFFSET = 1.15
+# MARGIN_PER_OFFSET lives with the palate, whose default margin it sets; re-exported here.
+from ._palate import (
+    MARGIN_PER_OFFSET as MARGIN_PER_OFFSET,
+    Palate,
+    _outline_query,
+    lateral_drop,
+)
+
 #: Default step of the teeth pass along the plane normal, mm (paper §5.1.2).
 TEETH_STEP_MM = 0.25
 #: Positions evaluated along the teeth normal per vertex (deeper penetrations take longer steps).
@@ -60,6 +78,12 @@ TEETH_MAX_STEPS = 256
 #: Sweeps of (sphere, teeth, laterals) in pass 1; a second sweep catches a vertex that one
 #: correction pushed across the other boundary.
 PASS1_SWEEPS = 3
+#: Outline palate, pass 1: turns sampled each way (over half a turn) before bisection, and the
+#: bisection steps on the first bracket (pi / 64 / 2^40 rad: ~1e-12 mm on a 30 mm segment).
+TURN_SAMPLES = 64
+TURN_BISECTIONS = 40
+#: Outline palate, pass 2: Newton steps that move a vertex onto the boundary.
+PROJECTION_STEPS = 8
 #: Lateral points and the median segment whose triangles they close (the lateral pair at the
 #: posterior end ``vl[s]`` of segment ``s``): segment 1 (tip-vl1) -> l4, l5, and so on.
 SEGMENT_LATERALS = {1: (4, 5), 2: (6, 7), 3: (8, 9)}
@@ -242,6 +266,86 @@ def _median_sphere_pass(params: ShapeParams, virt: Palate):
     return params, feasible, turned
 
 
+# ---------------------------------------------------------------------- pass 1: outline
+def _boundary_turn(f):
+    """The smaller turn ``t`` (rad, either sense, within half a turn) that brings a point from
+    outside (``f(0) > 0``) onto the boundary ``f = 0``, landing on the inside (``f(t) <= 0``).
+
+    ``f`` maps an array of turns to the excess of the turned point.  Returns
+    ``(turn, feasible)``; where no sampled turn is inside, the turn of least excess (the
+    closest approach) and False.
+    """
+    S = TURN_SAMPLES
+    k = jnp.arange(1, S + 1) * (jnp.pi / S)
+    values = f(jnp.concatenate([k, -k]))
+    inside = values <= 0
+    has = jnp.stack([jnp.any(inside[:S]), jnp.any(inside[S:])])
+    first = jnp.where(has, jnp.stack([jnp.argmax(inside[:S]), jnp.argmax(inside[S:])]), S)
+    forward = first[0] <= first[1]
+    i = jnp.where(forward, first[0], first[1])
+    sense = jnp.where(forward, 1.0, -1.0)
+    step = jnp.pi / S
+
+    def bisect(_, bracket):
+        out, inn = bracket
+        mid = 0.5 * (out + inn)
+        ok = f(mid[None])[0] <= 0
+        return jnp.where(ok, out, mid), jnp.where(ok, mid, inn)
+
+    _, turn = jax.lax.fori_loop(0, TURN_BISECTIONS, bisect,
+                                (sense * i * step, sense * (i + 1) * step))
+    feasible = jnp.any(has)
+    closest = jnp.concatenate([k, -k])[jnp.argmin(values)]
+    return jnp.where(feasible, turn, closest), feasible
+
+
+def _median_boundary_pass(params: ShapeParams, virt: Palate):
+    """As :func:`_median_sphere_pass`, the turn found numerically on ``virt.excess``."""
+    feasible = jnp.array(True)
+    turned = jnp.zeros(10, dtype=bool)
+    for vertex in (2, 1, 0):  # root first: later turns leave treated vertices in place
+        P = skeleton(params)
+        hit = virt.excess(P[vertex]) > 0
+        q = P[vertex + 1]
+        length = _lengths(params)[vertex]
+        theta = median_directions(params)[vertex]
+
+        def excess_at(t, q=q, length=length, theta=theta):
+            # vl[i] = vl[i+1] + l (cos theta, -sin theta): the kinematics' convention
+            pts = jnp.stack([q[0] + length * jnp.cos(theta + t),
+                             q[1] - length * jnp.sin(theta + t),
+                             jnp.broadcast_to(q[2], t.shape)], -1)
+            return virt.excess(pts)
+
+        turn, ok = _boundary_turn(excess_at)
+        params = _select(hit, _turn_chain(params, vertex + 1, turn), params)
+        feasible &= ok | ~hit
+        turned = turned.at[vertex].set(hit)
+    return params, feasible, turned
+
+
+def _lateral_boundary_pass(params: ShapeParams, virt: Palate):
+    """Turn lateral points outside ``virt`` in their coronal planes onto its boundary."""
+    _, m, n, lengths, angles = _lateral_geometry(params)
+    side = jnp.asarray(_LAT_SIDE)
+    zhat = jnp.array([0.0, 0.0, 1.0])
+    hit = virt.excess(_lateral_point(m, n, lengths, angles)) > 0
+
+    def solve(mi, ni, li, ci, si):
+        def excess_at(t):
+            c = ci + t
+            d = (si * jnp.cos(c))[:, None] * zhat + jnp.sin(c)[:, None] * ni
+            return virt.excess(mi + li * d)
+
+        return _boundary_turn(excess_at)
+
+    turn, ok = jax.vmap(solve)(m, n, lengths, angles, side)
+    angles = angles + jnp.where(hit, turn, 0.0)
+    new = _with(params, **{k: angles[i] for i, k in enumerate(_LAT_ANG)})
+    turned = jnp.zeros(10, dtype=bool).at[4:].set(hit)
+    return _select(jnp.any(hit), new, params), ok | ~hit, turned
+
+
 # ---------------------------------------------------------------------- pass 1: teeth
 def _median_teeth_pass(params: ShapeParams, virt: Palate, step):
     """Step penetrating median vertices along the teeth normal; compensate laterally.
@@ -368,6 +472,8 @@ class SkeletonCorrection(eqx.Module):
 
 
 def _excess(virt: Palate, P):
+    if virt.kind == "outline":
+        return virt.excess(P)
     return jnp.maximum(virt.sphere_excess(P), virt.teeth_excess(P))
 
 
@@ -378,9 +484,14 @@ def _correct_single(params: ShapeParams, palate: Palate, margin, step) -> Skelet
     feasible = jnp.array(True)
     turned = stepped = jnp.zeros(10, dtype=bool)
     for _ in range(PASS1_SWEEPS):
-        params, ok1, t1 = _median_sphere_pass(params, virt)
-        params, s1 = _median_teeth_pass(params, virt, step)
-        params, ok2, t2 = _lateral_pass(params, virt)
+        if virt.kind == "outline":  # static: the kind is part of the pytree structure
+            params, ok1, t1 = _median_boundary_pass(params, virt)
+            s1 = jnp.zeros(10, dtype=bool)  # the incisor is part of the outline
+            params, ok2, t2 = _lateral_boundary_pass(params, virt)
+        else:
+            params, ok1, t1 = _median_sphere_pass(params, virt)
+            params, s1 = _median_teeth_pass(params, virt, step)
+            params, ok2, t2 = _lateral_pass(params, virt)
         feasible &= ok1 & jnp.all(ok2)
         turned |= t1 | t2
         stepped |= s1
@@ -488,6 +599,12 @@ def _gate(x, width):
 def _residuals_single(params, palate, margin, softness, gate):
     virt = palate.virtual(margin)
     P = skeleton(params)
+    if virt.kind == "outline":
+        sd, _, over = _outline_query(virt.outline, P[:, :2])
+        ex = sd + lateral_drop(P[:, 2], virt.lateral_radius) + virt.floor_drop
+        # full strength where the outline bounds the point, off 2 gate_mm beyond its ends
+        bounded = _soft_hinge(ex, softness) * _gate(-over, gate)
+        return jnp.concatenate([bounded, jnp.zeros_like(bounded)])
     d = _safe_norm(P - virt.center)
     up = _gate(P[:, 1] - (virt.center[1] - virt.floor_drop), gate)
     sphere = up * _soft_hinge(d - virt.radius, softness)
@@ -532,7 +649,9 @@ def penetration_residuals(params: ShapeParams, palate: Palate, *, margin: float 
     -------
     (20,) array, mm
         Ten dome residuals (points ``vl[0..9]``) then ten teeth residuals; batched parameters
-        give a leading batch axis.  Jittable, with finite gradients everywhere
+        give a leading batch axis.  An outline palate gives ten residuals of its one boundary
+        (the gate acting beyond the outline's ends) then ten zeros, so that the length does
+        not depend on the kind.  Jittable, with finite gradients everywhere
         (add ``w * penetration_residuals(...)`` to a residual vector).
     """
     m = palate.margin if margin is None else margin
@@ -549,7 +668,25 @@ def penetration_penalty(params: ShapeParams, palate: Palate, *, margin: float | 
 
 
 # ---------------------------------------------------------------------- pass 2
+_drop_slope = jax.vmap(jax.grad(lateral_drop), in_axes=(0, None))
+
+
+def _project_points_outline(points, palate: Palate):
+    p = points
+    for _ in range(PROJECTION_STEPS):
+        sd, normal, over = _outline_query(palate.outline, p[:, :2])
+        ex = sd + lateral_drop(p[:, 2], palate.lateral_radius) + palate.floor_drop
+        # Newton on the excess along its gradient (normal, d'(z)): exact in the plane for a
+        # foot inside a segment, converging from outside on the convex vault profile.
+        g = jnp.concatenate([normal, _drop_slope(p[:, 2], palate.lateral_radius)[:, None]], -1)
+        move = (ex / jnp.sum(g * g, -1))[:, None] * g
+        p = jnp.where(((over <= 0) & (ex > 0))[:, None], p - move, p)
+    return p
+
+
 def _project_points(points, palate: Palate):
+    if palate.kind == "outline":
+        return _project_points_outline(points, palate)
     p = points
     for _ in range(2):  # a teeth move can, in principle, leave the dome again: repeat once
         rel = p - palate.center
@@ -576,15 +713,16 @@ def project_points(points: Any, palate: Palate) -> jnp.ndarray:
     -------
     (N, 3) array, mm
         Points outside the dome moved radially onto it, points through the teeth strip moved
-        along :attr:`Palate.teeth_normal` onto its plane; the others unchanged.
+        along :attr:`Palate.teeth_normal` onto its plane; the others unchanged.  Outline
+        palate: points outside moved onto the boundary by Newton steps along the gradient of
+        :meth:`Palate.excess` (in the plane: along the outline's normal at the foot).
     """
     return _project_points(jnp.asarray(points, dtype=float), palate)
 
 
 @jax.jit
 def _project_with_excess(points, palate: Palate):
-    excess = jnp.maximum(palate.sphere_excess(points), palate.teeth_excess(points))
-    return _project_points(points, palate), excess
+    return _project_points(points, palate), _excess(palate, points)
 
 
 def project_into(mesh: Mesh, palate: Palate) -> Mesh:

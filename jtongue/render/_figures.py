@@ -22,11 +22,15 @@ TEETH_COLOR = "#f2efe4"
 
 
 def draw_palate(ax, palate: Palate) -> None:
-    """Draw the palate dome and the teeth strip (sagittal view) on ``ax``."""
+    """Draw the palate (dome or traced outline) and the upper incisor (sagittal view) on ``ax``.
+
+    An outline palate that stops short of the incisal edge has no incisor to draw.
+    """
     out = palate.sagittal_outline()
     ax.plot(*out["dome"].T, color=PALATE_COLOR, lw=2.0, label="palate")
-    ax.fill(*out["teeth"].T, facecolor=TEETH_COLOR, edgecolor=PALATE_COLOR, lw=1.2,
-            label="upper incisor")
+    if len(out["teeth"]):
+        ax.fill(*out["teeth"].T, facecolor=TEETH_COLOR, edgecolor=PALATE_COLOR, lw=1.2,
+                label="upper incisor")
 
 
 def draw_sagittal(ax, params: ShapeParams, palate: Palate | None = None, *,
@@ -55,12 +59,7 @@ def draw_3d(ax, mesh: Mesh, palate: Palate | None = None) -> None:
     ax.plot_trisurf(v[:, 0], v[:, 2], v[:, 1], triangles=f, color=TONGUE_FACE,
                     edgecolor="none", shade=True, antialiased=False)
     if palate is not None:
-        c = np.asarray(palate.center)
-        r = float(palate.radius)
-        u, w = np.meshgrid(np.linspace(0, np.pi, 19), np.linspace(0, np.pi, 13))
-        xs = c[0] + r * np.cos(u) * np.sin(w)
-        ys = c[1] + r * np.sin(u) * np.sin(w)
-        zs = c[2] + r * np.cos(w)
+        xs, ys, zs = palate.wireframe()  # the dome, or a traced palate's vault
         ax.plot_wireframe(xs, zs, ys, color=PALATE_COLOR, lw=0.3, alpha=0.5)
     lo, hi = mesh.bounds
     span = (hi - lo).max() / 2 + 2

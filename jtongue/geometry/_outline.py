@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jtongue.model import (
+from ..model import (
     DEFAULT_TOPOLOGY,
     Topology,
     field_analytic,
