@@ -34,9 +34,9 @@ from jtongue import InputError
 from jtongue._config import float64
 from jtongue._padding import bucket
 from jtongue.geometry import Palate, dorsal_outline
-from jtongue.model import ShapeParams, host_vector, skeleton
+from jtongue.model import FIELD_INFO, ShapeParams, host_vector, skeleton
 from jtongue.speaker import Anatomy, Speaker
-from jtongue.speaker._anatomy import plausibility_violations, pose_from_params
+from jtongue.speaker._anatomy import MIN_REST_MM, plausibility_violations, pose_from_params
 from jtongue.speaker._variables import (
     ANATOMY_NAMES,
     N_POSE,
@@ -62,16 +62,27 @@ from ._problem import (
     padded_length,
     palate_residuals,
 )
-from ._settings import DEFAULT_FREE, RTOL
+from ._settings import DEFAULT_FREE
 
 #: Weight of each shape's volume condition ``log(V_k / V)``: a 1 % volume error costs as much
 #: as a 0.5 mm RMS misfit, so the widths (which the contour barely sees) take up the change.
 VOLUME_WEIGHT = 50.0
 #: Prior weights (per unit of the solver variable) on each pose's stretches and width scale,
 #: and on the anatomy's log rest widths about the neutral tongue's.
-STRETCH_PRIOR = 0.02
-WIDTH_PRIOR = 0.02
+STRETCH_PRIOR = 0.1
+WIDTH_PRIOR = 0.1
 REST_WIDTH_PRIOR = 0.05
+#: Weak priors on the bounded variables (angle logits about the middle of their ranges, the
+#: rest lengths' logs about the neutral tongue's): where the data push a variable towards a
+#: bound its derivative vanishes and, without them, the solver walks off towards the bound in
+#: ever longer steps that change nothing and never meet the step tolerance.
+ANGLE_PRIOR = 0.02
+REST_LENGTH_PRIOR = 0.02
+#: Tolerance of the joint solve (optimistix's Cauchy criterion on the variables and on every
+#: residual).  Looser than a single fit's 1e-5: the joint problem has hundreds of times more
+#: residuals, and the criterion holds each of them (the heavily weighted volume conditions
+#: included) to it; 1e-4 in the solver variables is 1 micrometre of tip position.
+JOINT_RTOL = 1e-4
 #: Range (mm) of the starting thickness taken from the one-by-one fits.
 THICKNESS_START_MM = (6.0, 18.0)
 #: Contours whose arc lengths differ by more than this factor are taken for mixed-up units.
@@ -188,6 +199,7 @@ class _Joint(eqx.Module):
     rho: Any
     coronal: Any  # (3,)
     log_widths0: Any  # (3,) prior centre of the log rest widths
+    log_lengths0: Any  # (3,) prior centre of log(rest length - MIN_REST_MM)
     u_pad: Any  # (K, 9) pose variables the padding shapes are held at
 
 
@@ -203,6 +215,7 @@ def _shape_residuals(v, u, prob, active, vol_scale, u_pad, spec, rho, coronal):
         parts.append(palate_residuals(prob, outline))
     est = volume_estimate(skeleton(params), rho, V0)
     parts.append(VOLUME_WEIGHT * (jnp.log(est * vol_scale) - jnp.log(volume))[None])
+    parts.append(ANGLE_PRIOR * u[2:5])
     parts.append(STRETCH_PRIOR * u[5:8])
     parts.append(WIDTH_PRIOR * u[8:9])
     r = jnp.concatenate(parts) * active
@@ -217,7 +230,8 @@ def _joint_fn(spec):
         R, aux = jax.vmap(_shape_residuals, in_axes=(None, 0, 0, 0, 0, 0, None, None, None))(
             v, U, joint.probs, joint.active, joint.vol_scale, joint.u_pad, spec, joint.rho,
             joint.coronal)
-        r_s = REST_WIDTH_PRIOR * (v[4:7] - joint.log_widths0)
+        r_s = jnp.concatenate([REST_WIDTH_PRIOR * (v[4:7] - joint.log_widths0),
+                               REST_LENGTH_PRIOR * (v[1:4] - joint.log_lengths0)])
         return (R, r_s), aux
     return fn
 
@@ -233,7 +247,7 @@ def _joint_program(spec, max_steps: int):
     from ._structured import StructuredLevenbergMarquardt, block_covariance, block_normal
 
     fn = _joint_fn(spec)
-    solver = StructuredLevenbergMarquardt(rtol=RTOL, atol=RTOL)
+    solver = StructuredLevenbergMarquardt(rtol=JOINT_RTOL, atol=JOINT_RTOL)
 
     def run(y0, joint):
         sol = optx.least_squares(fn, solver, y0, args=joint, has_aux=True,
@@ -325,7 +339,7 @@ def _check_palate(palate: Palate, names, prepared) -> None:
 
 # ---------------------------------------------------------------------- the fit
 @float64
-def fit_speaker(contours, palate: Palate | None = None, *, max_steps: int = 200,
+def fit_speaker(contours, palate: Palate | None = None, *, max_steps: int = 100,
                 tip: str = "auto", name: str = "speaker") -> SpeakerFit:
     """Fit one speaker's contours jointly: one anatomy, one volume, one pose per shape.
 
@@ -414,7 +428,8 @@ def fit_speaker(contours, palate: Palate | None = None, *, max_steps: int = 200,
     joint = _Joint(
         probs=probs, active=np.array([1.0] * K + [0.0] * (Kp - K)),
         vol_scale=np.ones(Kp), rho=np.asarray(rho), coronal=np.asarray(anatomy.coronal),
-        log_widths0=np.log(np.asarray(anatomy.rest_widths)), u_pad=U0,
+        log_widths0=np.log(np.asarray(anatomy.rest_widths)),
+        log_lengths0=_NEUTRAL_LOG_LENGTHS, u_pad=U0,
     )
     y, res, aux, result, steps, var_s, var_l = _solve(spec, max_steps, (v0, U0), joint)
     # 3. calibrate the volume estimate on the fitted shapes' meshes and solve once more when
@@ -468,6 +483,10 @@ def fit_speaker(contours, palate: Palate | None = None, *, max_steps: int = 200,
         pose_std=pose_std, volumes_mm3={n: float(volumes[k]) for k, n in enumerate(names)},
         violations=viol, independent=dict(zip(names, singles, strict=True)),
     )
+
+
+_NEUTRAL_LOG_LENGTHS = np.log(np.array([FIELD_INFO[k].default for k in ("l1", "l2", "l3")])
+                              - MIN_REST_MM)
 
 
 def _anatomy_arrays(anatomy: Anatomy):
