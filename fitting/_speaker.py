@@ -37,6 +37,7 @@ from jtongue.geometry import Palate, dorsal_outline
 from jtongue.model import FIELD_INFO, ShapeParams, host_vector, skeleton
 from jtongue.speaker import Anatomy, Speaker
 from jtongue.speaker._anatomy import MIN_REST_MM, plausibility_violations, pose_from_params
+from jtongue.speaker._constriction import midsagittal_excess
 from jtongue.speaker._variables import (
     ANATOMY_NAMES,
     N_POSE,
@@ -328,7 +329,7 @@ def _check_scales(names, prepared) -> None:
 def _check_palate(palate: Palate, names, prepared) -> None:
     """A palate below the tongue (another frame, flipped axes) is a mistake in the input."""
     for n, c in zip(names, prepared, strict=True):
-        ex = np.asarray(palate.midsagittal_excess(jnp.asarray(c.points)))
+        ex = midsagittal_excess(palate, c.points)
         frac = float(np.mean(ex > 3.0))
         if frac > 0.2:
             raise InputError(

@@ -24,6 +24,7 @@ SUBCOMMAND_MODULES = (
     "jtongue.cli._mesh",
     "data_synthetic._cli",
     "fitting._cli",
+    "fitting._speaker_cli",
     "jtongue.cli._speech",
     "jtongue.cli._animate",
     "jtongue.cli._edit",

@@ -15,9 +15,11 @@
   lengths.
 * **Consonants.**  By place of articulation: the tip (dental, alveolar, /l/), the blade
   (postalveolar, /r/), the front dorsum (palatal) or the back dorsum (velar, /w/) is brought
-  to a contact site on :meth:`jtongue.Palate.default` (teeth strip or dome), so that the tongue
-  *surface* (the iso-surface ``f = V0``, measured along the contact normal) reaches the site plus
-  a manner-dependent depth.  A small least-squares solve over the tip position and the three
+  to a contact site on the palate, so that the tongue *surface* (the iso-surface ``f = V0``,
+  measured along the contact normal) reaches the site plus a manner-dependent depth.  A site is
+  read against the palate's named places (:attr:`jtongue.Palate.landmarks`), so that it means
+  the same place on the default half-sphere and on a speaker's traced outline (see
+  :func:`contact_point`).  A small least-squares solve over the tip position and the three
   median angles keeps the root near the body reference and the angles near its angles; the
   body reference is the neutral tongue moved towards the vowel context by the consonant's
   deformability.  Contact targets may penetrate the palate by the contact depth on purpose:
@@ -39,7 +41,8 @@ from scipy.spatial import ConvexHull, Delaunay, QhullError
 
 from .. import presets
 from .._errors import InputError
-from ..geometry import Palate
+from ..geometry import UNBOUNDED_MM, Palate
+from ..geometry._palate import DOME_LANDMARK_DEGREES
 from ..model import (
     FIELD_INFO,
     FIELDS,
@@ -192,7 +195,7 @@ _SOLVED = [IDX["x0"], IDX["y0"], IDX["a1"], IDX["a2"], IDX["a3"]]
 
 @jax.jit
 def _contact_residual(theta, base, aim, normal, root, tip, angles_ref, edge, fraction, weights,
-                      dome, teeth):
+                      bound, teeth):
     """Residuals of the contact solve (see :func:`solve_contact`)."""
     v = base.at[jnp.array(_SOLVED)].set(theta)
     params = ShapeParams.from_vector(v)
@@ -209,20 +212,34 @@ def _contact_residual(theta, base, aim, normal, root, tip, angles_ref, edge, fra
     under = aim - (params.rho / params.V0) * normal
     # The tip stays near its reference unless it makes the contact (edge 0).
     tip_weight = jnp.where(edge == 0, 0.0, weights[4])
-    # Median points off the contact edge keep their surface inside the dome (dome = centre x,
-    # centre y, radius - surface offset): a soft one-sided penalty.
-    rel = med - dome[:2]
-    dist = jnp.sqrt(jnp.sum(rel**2, axis=1) + 1e-12)
     index = jnp.arange(4)
     free = (index != edge) & (index != edge + 1)
-    excess = jnp.where((rel[:, 1] > 0) & free, jnp.maximum(dist - dome[2], 0.0), 0.0)
-    # ... and behind the teeth (teeth = origin, into-mouth normal, up, height, surface offset,
-    # and whether the contact edge is held back too: it is unless the teeth are the site).
-    rel_t = med - teeth[0:2]
-    into = rel_t @ teeth[2:4]
-    along = rel_t @ teeth[4:6]
-    near = (along > -teeth[7]) & (along < teeth[6] + teeth[7]) & (free | (teeth[8] > 0))
-    through = jnp.where(near, jnp.maximum(teeth[7] - into, 0.0), 0.0)
+    # Median points off the contact edge keep their surface inside the palate: a soft
+    # one-sided penalty on how far each lies beyond the palate shrunk by the surface offset.
+    # The contact edge is held back too where it would go through the teeth, unless the teeth
+    # are the site (teeth[8]).
+    held = free | (teeth[8] > 0)
+    if isinstance(bound, Palate):
+        # An outline palate: its signed distance (the ends set no bound: UNBOUNDED_MM).  The
+        # teeth are the outline in front of the alveolar place (teeth = that place, the
+        # outline's forward direction there, surface offset, the flag).
+        beyond = jnp.maximum(bound.midsagittal_excess(med) + teeth[4], 0.0)
+        excess = jnp.where(free, beyond, 0.0)
+        front = (med - teeth[0:2]) @ teeth[2:4] > 0
+        through = jnp.where(front & held & ~free, beyond, 0.0)
+    else:
+        # The sphere palate: its dome (bound = centre x, centre y, radius - surface offset),
+        # above the centre ...
+        rel = med - bound[:2]
+        dist = jnp.sqrt(jnp.sum(rel**2, axis=1) + 1e-12)
+        excess = jnp.where((rel[:, 1] > 0) & free, jnp.maximum(dist - bound[2], 0.0), 0.0)
+        # ... and its teeth strip (teeth = incisal edge, into-mouth normal, up, height,
+        # surface offset).
+        rel_t = med - teeth[0:2]
+        into = rel_t @ teeth[2:4]
+        along = rel_t @ teeth[4:6]
+        near = (along > -teeth[7]) & (along < teeth[6] + teeth[7]) & held
+        through = jnp.where(near, jnp.maximum(teeth[7] - into, 0.0), 0.0)
     return jnp.concatenate([
         weights[0] * signed[None],
         weights[1] * (part - under),
@@ -262,17 +279,150 @@ def surface_distance(vector: np.ndarray, origin: np.ndarray, direction: np.ndarr
     return float(s0 + (f0 - v0) / (f0 - f1) * (s1 - s0))
 
 
-def contact_point(site: ContactSite, palate: Palate) -> tuple[np.ndarray, np.ndarray]:
-    """Sagittal contact point (mm) and the outward normal (away from the tongue) there."""
+#: The dome landmarks, front to back, and their angles on the sphere palate (degrees about
+#: its centre): the scale on which a dome site's ``where`` is read, for any palate.
+_DOME_SCALE: tuple[tuple[str, float], ...] = tuple(
+    sorted(DOME_LANDMARK_DEGREES.items(), key=lambda item: item[1]))
+#: Below this |sin| of the angle between two landmark normals the piece between the landmarks
+#: is taken as straight (the sphere palate's teeth strip has one normal).
+_PARALLEL = 1e-9
+#: A point is on the palate when its midsagittal excess is below this, mm.
+_ON_PALATE_MM = 1e-9
+_ONTO_STEPS = 12
+
+
+def _site_landmarks(site: ContactSite) -> tuple[str, str, float]:
+    """The two neighbouring landmarks a contact site is read between, and how far along.
+
+    Returns ``(first, second, t)``: the site lies the fraction ``t`` of the way from landmark
+    ``first`` to landmark ``second`` (0 and 1: on them; outside [0, 1]: beyond them).
+    ``"teeth"``: from ``incisor`` to ``alveolar``, ``t = where`` (the teeth strip's height
+    from the incisal edge to the gum on the sphere palate).  ``"dome"``: ``where`` (degrees) on
+    the scale of the dome landmarks' angles on the sphere palate
+    (``DOME_LANDMARK_DEGREES``: postalveolar 60, palatal 80, velar 112, uvular 140), between
+    the two that bracket it, linear in the angle (before the first or after the last pair:
+    extrapolated on it).
+    """
     if site.surface == "teeth":
-        up = np.asarray(palate.teeth_up)[:2]
-        point = np.asarray(palate.teeth_origin)[:2] + site.where * float(palate.teeth_height) * up
-        return point, -np.asarray(palate.teeth_normal)[:2]
+        return "incisor", "alveolar", float(site.where)
     if site.surface == "dome":
-        phi = math.radians(site.where)
-        n = np.array([math.cos(phi), math.sin(phi)])
-        return np.asarray(palate.center)[:2] + float(palate.radius) * n, n
+        deg = float(site.where)
+        for (a, da), (b, db) in zip(_DOME_SCALE[:-1], _DOME_SCALE[1:], strict=True):
+            if deg <= db or b == _DOME_SCALE[-1][0]:
+                return a, b, (deg - da) / (db - da)
     raise InputError(f"ContactSite.surface must be 'teeth' or 'dome', got {site.surface!r}")
+
+
+def _between(pa: np.ndarray, na: np.ndarray, pb: np.ndarray, nb: np.ndarray,
+             t: float) -> tuple[np.ndarray, np.ndarray]:
+    """Point and inward unit normal the fraction ``t`` of the way from landmark a to b.
+
+    Where the normals turn, the piece is the spiral about the meeting point ``c`` of the two
+    normal lines: its normal turns at a constant rate from ``na`` to ``nb`` and its distance
+    from ``c`` changes linearly.  Through two places on a circle with the circle's normals
+    (the sphere palate's dome), that is the circle itself, ``t`` linear in the angle.  Where
+    the normals are parallel, or the two distances have opposite signs (an inflection
+    between), the piece is the straight segment.
+    """
+    d = pb - pa
+    cross = float(na[0] * nb[1] - na[1] * nb[0])
+    if abs(cross) > _PARALLEL:
+        ra = float(d[0] * nb[1] - d[1] * nb[0]) / cross  # pa + ra * na = pb + rb * nb = c
+        rb = float(d[0] * na[1] - d[1] * na[0]) / cross
+        if ra * rb > 0:
+            ang = t * math.atan2(cross, float(na @ nb))
+            cos, sin = math.cos(ang), math.sin(ang)
+            n = np.array([cos * na[0] - sin * na[1], sin * na[0] + cos * na[1]])
+            return pa + ra * na - (ra + t * (rb - ra)) * n, n
+    n = na + t * (nb - na)
+    return pa + t * d, n / max(float(np.linalg.norm(n)), 1e-12)
+
+
+def _onto(palate: Palate, point: np.ndarray, inward: np.ndarray) -> np.ndarray:
+    """``point`` moved along ``inward`` onto the palate's midsagittal boundary.
+
+    The piece between two landmarks (:func:`_between`) follows a traced outline only
+    approximately; the palate's signed distance puts the point on it (Newton steps: the
+    distance changes by about -1 mm per mm along an inward direction).  Left where it is
+    where the palate sets no bound (beyond an outline's ends).
+    """
+    p = np.asarray(point, dtype=float)
+    for _ in range(_ONTO_STEPS):
+        ex = float(palate.midsagittal_excess(jnp.asarray(p[None]))[0])
+        if ex <= 0.5 * UNBOUNDED_MM or abs(ex) < _ON_PALATE_MM:
+            break
+        p = p + ex * inward
+    return p
+
+
+def contact_point(site: ContactSite, palate: Palate) -> tuple[np.ndarray, np.ndarray]:
+    """Sagittal contact point (mm) and the outward normal (away from the tongue) there.
+
+    Read against the palate's named places (:attr:`Palate.landmarks` and
+    :meth:`Palate.landmark_normal`), so that a site means the same place on either kind of
+    palate: a site on a landmark is that landmark and its normal; a site between two
+    landmarks (``"teeth"``: incisor -> alveolar, ``where`` the fraction; ``"dome"``: ``where``
+    degrees on the scale of the sphere palate's dome landmarks, see :func:`_site_landmarks`)
+    lies on the piece between them that turns with their normals (:func:`_between`).  On the
+    sphere palate that piece is the teeth strip or the dome itself: the point of the strip at
+    that fraction of its height, or of the dome at that angle about its centre (also beyond
+    the landmarks).  On an outline palate the piece only follows the outline (within 1.7 mm
+    on Maeda's speaker) and the point is moved onto it along the piece's normal, unless the
+    outline sets no bound there (beyond its ends).
+
+    Parameters
+    ----------
+    site : ContactSite
+    palate : Palate
+        Either kind (sphere or outline).
+
+    Returns
+    -------
+    point : (2,) array, mm
+    normal : (2,) unit array
+        Pointing away from the tongue (out of the mouth).
+
+    Raises
+    ------
+    InputError
+        An unknown ``site.surface``.
+    """
+    a, b, t = _site_landmarks(site)
+    if t == 0.0 or t == 1.0:
+        name = a if t == 0.0 else b
+        return (np.array(palate.landmarks[name], dtype=float),
+                -np.asarray(palate.landmark_normal(name), dtype=float))
+    marks = palate.landmarks
+    pa, pb = np.asarray(marks[a], dtype=float), np.asarray(marks[b], dtype=float)
+    na = np.asarray(palate.landmark_normal(a), dtype=float)
+    nb = np.asarray(palate.landmark_normal(b), dtype=float)
+    point, inward = _between(pa, na, pb, nb, t)
+    if palate.kind == "outline":  # the sphere's pieces are its strip and its dome themselves
+        point = _onto(palate, point, inward)
+    return point, -inward
+
+
+def _teeth(palate: Palate, offset: float, site: ContactSite) -> np.ndarray:
+    """The teeth of :func:`_contact_residual`, from the palate's landmarks.
+
+    Sphere palate: its teeth strip -- from the ``incisor`` landmark along the palate there
+    (perpendicular to its inward normal) up to the ``alveolar`` landmark.  Outline palate: the
+    outline in front of the ``alveolar`` landmark (the lingual face of the incisor and the
+    ridge), given by that place and the outline's forward direction there.  Last, whether the
+    contact edge is held back too (1: the site is not on the teeth).
+    """
+    marks = palate.landmarks
+    hold = 0.0 if site.surface == "teeth" else 1.0
+    if palate.kind == "outline":
+        into = np.asarray(palate.landmark_normal("alveolar"), dtype=float)
+        # The outline runs posterior -> anterior with the tongue on its right.
+        forward = np.array([-into[1], into[0]])
+        return np.array([*np.asarray(marks["alveolar"], dtype=float), *forward, offset, hold])
+    edge = np.asarray(marks["incisor"], dtype=float)
+    into = np.asarray(palate.landmark_normal("incisor"), dtype=float)
+    up = np.array([into[1], -into[0]])  # turned back by 90 degrees: from the edge to the gum
+    height = float((np.asarray(marks["alveolar"]) - edge) @ up)
+    return np.array([*edge, *into, *up, height, offset, hold])
 
 
 def solve_contact(body: np.ndarray, site: ContactSite, depth_mm: float, palate: Palate, *,
@@ -281,10 +431,28 @@ def solve_contact(body: np.ndarray, site: ContactSite, depth_mm: float, palate: 
 
     Moves the tip position and the three median angles (lengths, laterals and charge stay);
     least squares over: the field at the aimed point ``site + depth * n`` equals ``V0``
-    (``n`` the outward palate normal), the site's part of the median lies under it, and the
-    root, the tip (for dorsal contacts) and the angles stay near the body's; median points off
-    the contact edge keep their surface inside the dome, and behind the teeth (for a dome
-    contact the contact edge too).
+    (``n`` the outward palate normal, :func:`contact_point`), the site's part of the median
+    lies under it, and the root, the tip (for dorsal contacts) and the angles stay near the
+    body's; median points off the contact edge keep their surface inside the palate (the
+    sphere palate's dome, or a traced outline), and behind the teeth (for a contact off the
+    teeth the contact edge too).
+
+    Parameters
+    ----------
+    body : (n_fields,) array
+        Flat parameter vector (FIELDS order) of the body reference.
+    site : ContactSite
+    depth_mm : float
+        How far beyond the site the surface is aimed (negative: a gap).
+    palate : Palate
+        Either kind (sphere or outline).
+    weights : (surface, part, root, angles, tip)
+        As :attr:`CoarticulationConfig.contact_weights`.
+
+    Returns
+    -------
+    (n_fields,) array
+        ``body`` with the tip position and the median angles solved.
     """
     point, normal = contact_point(site, palate)
     aim = point + depth_mm * normal
@@ -292,13 +460,14 @@ def solve_contact(body: np.ndarray, site: ContactSite, depth_mm: float, palate: 
     med_ref = np.asarray(_median_xy(jnp.asarray(base)))
     angles_ref = base[[IDX["a1"], IDX["a2"], IDX["a3"]]]
     offset = float(base[IDX["rho"]] / base[IDX["V0"]])
-    dome = np.array([*np.asarray(palate.center)[:2], float(palate.radius) - offset])
-    teeth = np.array([*np.asarray(palate.teeth_origin)[:2], *np.asarray(palate.teeth_normal)[:2],
-                      *np.asarray(palate.teeth_up)[:2], float(palate.teeth_height), offset,
-                      0.0 if site.surface == "teeth" else 1.0])
+    if palate.kind == "sphere":
+        bound = jnp.asarray([*np.asarray(palate.center)[:2], float(palate.radius) - offset])
+    else:
+        bound = palate
+    teeth = _teeth(palate, offset, site)
     args = (jnp.asarray(base), jnp.asarray(aim), jnp.asarray(normal), jnp.asarray(med_ref[3]),
             jnp.asarray(med_ref[0]), jnp.asarray(angles_ref), site.edge, float(site.fraction),
-            jnp.asarray(weights, dtype=float), jnp.asarray(dome), jnp.asarray(teeth))
+            jnp.asarray(weights, dtype=float), bound, jnp.asarray(teeth))
     lower = np.array([-np.inf, -np.inf, -0.8, -0.8, -0.8])
     upper = np.array([np.inf, np.inf, 1.8, 2.2, 2.2])
     theta0 = np.clip(base[_SOLVED], lower + 1e-9, upper - 1e-9)

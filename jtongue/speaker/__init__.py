@@ -17,4 +17,12 @@ from ._anatomy import (
     pose_from_params as pose_from_params,
     pose_params as pose_params,
 )
+from ._constriction import (
+    CONSONANT_PLACES as CONSONANT_PLACES,
+    PLACES as PLACES,
+    Constriction as Constriction,
+    consonant as consonant,
+    place_points as place_points,
+    solve_constriction as solve_constriction,
+)
 from ._speaker import Speaker as Speaker

@@ -182,15 +182,16 @@ class Speaker:
 # ---------------------------------------------------------------------- palate documents
 _SPHERE_FIELDS = ("center", "radius", "teeth_origin", "teeth_up", "teeth_height",
                   "teeth_half_width", "margin", "floor_drop")
+_OUTLINE_FIELDS = ("outline", "lateral_radius", "landmark_s", "incisal", "margin",
+                   "floor_drop")
 
 
 def palate_to_dict(palate: Palate) -> dict[str, Any]:
-    """A JSON-ready description of ``palate`` (either kind)."""
-    kind = getattr(palate, "kind", "sphere")
-    if kind == "outline":
-        return {"kind": "outline", **palate.to_dict()}
-    return {"kind": "sphere",
-            **{k: np.asarray(getattr(palate, k), dtype=float).tolist() for k in _SPHERE_FIELDS}}
+    """A JSON-ready description of ``palate`` (either kind): its fields, exactly."""
+    kind = palate.kind
+    fields = _OUTLINE_FIELDS if kind == "outline" else _SPHERE_FIELDS
+    return {"kind": kind,
+            **{k: np.asarray(getattr(palate, k), dtype=float).tolist() for k in fields}}
 
 
 def palate_from_dict(doc: Any, where: str = "palate") -> Palate:
@@ -200,17 +201,20 @@ def palate_from_dict(doc: Any, where: str = "palate") -> Palate:
     if not isinstance(doc, Mapping):
         raise InputError(f"{where}: expected an object")
     kind = doc.get("kind", "sphere")
-    body = {k: v for k, v in doc.items() if k != "kind"}
+    if kind not in ("sphere", "outline"):
+        raise InputError(f"{where}: unknown palate kind {kind!r} (sphere or outline)")
+    fields = _OUTLINE_FIELDS if kind == "outline" else _SPHERE_FIELDS
+    missing = [k for k in fields if k not in doc]
+    if missing:
+        raise InputError(f"{where}: missing field(s) {missing}")
+    try:
+        values = {k: np.asarray(doc[k], dtype=float) for k in fields}
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{where}: palate fields must be numbers") from exc
     try:
         if kind == "outline":
-            return Palate.from_dict(body)
-        if kind == "sphere":
-            missing = [k for k in _SPHERE_FIELDS if k not in body]
-            if missing:
-                raise InputError(f"missing field(s) {missing}")
-            margin, floor = body.pop("margin"), body.pop("floor_drop")
-            return Palate(**{k: body[k] for k in _SPHERE_FIELDS[:6]}, margin=margin,
-                          floor_drop=floor)
+            return Palate(**values)
+        margin, floor = values.pop("margin"), values.pop("floor_drop")
+        return Palate(**values, margin=margin, floor_drop=floor)
     except InputError as exc:
         raise InputError(f"{where}: {exc}") from exc
-    raise InputError(f"{where}: unknown palate kind {kind!r} (sphere or outline)")
