@@ -97,8 +97,20 @@ def block_covariance(N: BlockNormal) -> tuple[jax.Array, jax.Array]:
     return jnp.diagonal(Minv), local
 
 
+#: MINPACK's ``ftol``, counted over accepted steps: the solve ends after
+#: :data:`FTOL_STEPS` accepted steps in a row each reduced the sum of squares by less than this
+#: fraction.  On the joint problem the trust region can creep along a curved valley, every
+#: step accepted, reducing the loss by a few millionths, long after the fit has stopped
+#: changing in any digit anyone reads; optimistix's Cauchy criterion (every variable and every
+#: residual within tolerance) then never holds.
+FTOL = 1e-5
+FTOL_STEPS = 3
+
+
 class _SchurState(eqx.Module):
     normal: BlockNormal
+    loss: jax.Array
+    small_steps: jax.Array
 
 
 class SchurDampedNewtonDescent(optx.AbstractDescent):
@@ -112,10 +124,14 @@ class SchurDampedNewtonDescent(optx.AbstractDescent):
         q = v.shape[0]
         z = jnp.zeros
         return _SchurState(BlockNormal(z((K, p, p)), z((K, p, q)), z((q, q)), z((K, p)),
-                                       z((q,))))
+                                       z((q,))), jnp.asarray(jnp.inf), jnp.asarray(0))
 
     def query(self, y, f_info, state):
-        return _SchurState(block_normal(f_info.jac.mv, f_info.residual, y))
+        R, r_s = f_info.residual
+        loss = 0.5 * (jnp.sum(R ** 2) + jnp.sum(r_s ** 2))
+        small = (state.loss - loss) <= FTOL * loss
+        return _SchurState(block_normal(f_info.jac.mv, f_info.residual, y), loss,
+                           jnp.where(small, state.small_steps + 1, 0))
 
     def step(self, step_size, state):
         pred = step_size > jnp.finfo(step_size.dtype).eps
@@ -146,3 +162,9 @@ class StructuredLevenbergMarquardt(optx.AbstractGaussNewton):
         self.search = _TrustRegion(low_cutoff=LM_CUTOFFS[0], high_cutoff=LM_CUTOFFS[1],
                                    initial_step_size=initial_step_size)
         self.verbose = _silent
+
+    def step(self, fn, y, args, options, state, tags):
+        """optimistix's step, ending the solve by :data:`FTOL` as well."""
+        y, state, aux = super().step(fn, y, args, options, state, tags)
+        stalled = state.descent_state.small_steps >= FTOL_STEPS
+        return y, eqx.tree_at(lambda s: s.terminate, state, state.terminate | stalled), aux

@@ -127,10 +127,11 @@ def test_sphere_sites_are_its_strip_and_dome_exactly_on_the_landmarks():
         np.testing.assert_allclose(n, dome, atol=1e-12)
 
 
-def test_outline_that_stops_at_the_ridge_still_gives_every_consonant():
-    # A trace without the incisor: the teeth sites fall on its anterior end.
+def test_outline_that_stops_behind_the_ridge_still_gives_every_consonant():
+    # A trace that ends behind the alveolar ridge, without the incisor: the teeth sites fall
+    # on its anterior end, and there are no teeth to hold the tip back.
     wall = maeda.wall()
-    palate = Palate.from_contour(wall[wall[:, 0] <= -15.0])
+    palate = Palate.from_contour(wall[wall[:, 0] <= -22.0])
     assert float(palate.incisal) == 0.0
     targets = TongueTargets(palate=palate)
     for phoneme in ("T", "TH", "SH", "K", "R", "W"):
