@@ -91,8 +91,11 @@ def cmd_presets(args: argparse.Namespace) -> int:
     from jtongue import presets
 
     if args.action == "list":
-        for name in presets.names():
+        for name in presets.names() + presets.consonants():
             e = presets.info(name)
+            if "place" in e:  # a consonant of the speaker
+                print(f"{name:3s} {e['place']} constriction, gap {e['gap_mm']:g} mm")
+                continue
             rms = e.get("rms_mm")
             print(f"{name:3s} /{e['ipa']}/ {e['word']:7s} rms "
                   + (f"{rms:.3f} mm" if rms is not None else "n/a"))
@@ -106,6 +109,14 @@ def cmd_presets(args: argparse.Namespace) -> int:
     for name, r in results.items():
         print(f"{name}: two-sided RMS {r.rms_mm:.3f} mm (max {r.max_mm:.3f})")
     print(f"wrote {path} and {path.with_suffix('.png')}")
+    from .presets import build_speaker
+
+    spath, fit = build_speaker(out)
+    rms = list(fit.rms_mm.values())
+    print(f"one speaker (joint fit): two-sided RMS median {sorted(rms)[len(rms) // 2]:.3f} mm, "
+          f"worst {max(rms):.3f} mm, volume spread {100 * fit.volume_spread:.2f} %, "
+          f"thickness {fit.speaker.anatomy.thickness_mm:.1f} mm")
+    print(f"wrote {spath} (vowels and the consonants by contact)")
     return 0
 
 

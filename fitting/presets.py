@@ -94,6 +94,64 @@ def presets_document(results: dict[str, FitResult]) -> dict:
     }
 
 
+SPEAKER_FILE = "speaker.json"
+
+
+def digitise_vowel_images(image_dir: str | os.PathLike | None = None) -> dict:
+    """The seven clean figure-4 vowel images, digitised: ARPAbet name -> (N, 2) contour."""
+    from data_synthetic import digitize
+    from data_synthetic.dataset import dataset_path
+
+    folder = Path(image_dir) if image_dir is not None else dataset_path("clean")
+    contours = {}
+    for name in VOWELS:
+        image = folder / f"{name}.png"
+        if not image.exists():
+            raise InputError(f"figure-4 image {image} is missing; run `jtongue synth`")
+        contours[name] = digitize(image)
+    return contours
+
+
+def build_speaker(out_dir: str | os.PathLike | None = None, *,
+                  image_dir: str | os.PathLike | None = None):
+    """Fit the seven figure-4 vowels jointly (one speaker, the default palate), derive every
+    consonant of :data:`jtongue.speaker.CONSONANT_PLACES` by contact from the speaker's rest
+    pose, and write ``speaker.json`` to ``out_dir`` (default: the package's preset folder).
+
+    Returns the path and the :class:`fitting.SpeakerFit`.  A joint fit or a constriction that
+    fails raises, so a broken speaker file is never written.
+    """
+    from jtongue.speaker import CONSONANT_PLACES, solve_constriction
+
+    from ._speaker import fit_speaker
+
+    out = Path(out_dir) if out_dir is not None else preset_dir()
+    if not out.is_dir():
+        raise InputError(f"preset folder {out} does not exist")
+    fit = fit_speaker(digitise_vowel_images(image_dir), palate=Palate.default(),
+                      name="figure 4")
+    if not fit.converged:
+        raise InputError(f"joint fit of the figure-4 vowels failed ({fit.message}); "
+                         "speaker not written")
+    speaker = fit.speaker.with_poses({"rest": fit.speaker.rest_pose()})
+    poses = {}
+    for phoneme, (place, gap) in CONSONANT_PLACES.items():
+        r = solve_constriction(speaker, place, "rest", gap)
+        if abs(r.achieved_gap_mm - gap) > 0.3 or r.max_penetration_mm > 0.3:
+            raise InputError(f"constriction of {phoneme} ({place}, {gap} mm) missed: gap "
+                             f"{r.achieved_gap_mm:.2f} mm, penetration "
+                             f"{r.max_penetration_mm:.2f} mm; speaker not written")
+        poses[phoneme] = r.pose
+    speaker = speaker.with_poses(poses)
+    path = out / SPEAKER_FILE
+    speaker.save(path)
+    if out_dir is None:
+        from jtongue import presets
+
+        presets.reload()
+    return path, fit
+
+
 def build_presets(out_dir: str | os.PathLike | None = None, *,
                   image_dir: str | os.PathLike | None = None,
                   picture: bool = True) -> tuple[Path, dict[str, FitResult]]:

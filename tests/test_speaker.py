@@ -167,3 +167,17 @@ def test_plausibility_violations_name_what_is_wrong():
     with pytest.raises(InputError, match="Pose.tip"):
         Pose([0.0], [0.0, 0.0, 0.0])
     warnings.simplefilter("default")
+
+
+def test_presets_are_one_speaker():
+    from jtongue import presets
+
+    sp = presets.speaker()
+    assert set(presets.VOWELS) <= set(sp.names) and "rest" in sp.names
+    thickness = {float(sp.params(n).rho) / float(sp.params(n).V0) for n in sp.names}
+    assert len(thickness) == 1  # one anatomy
+    assert "K" in presets.consonants() and presets.names() == list(presets.VOWELS)
+    k = presets.load("K")
+    assert plausibility_violations(k, rest_lengths=sp.anatomy.rest_lengths) == []
+    assert presets.info("S")["place"] == "alveolar"
+    assert presets.load("IY").to_dict() == presets.load("i").to_dict()

@@ -1,7 +1,11 @@
-"""Phoneme presets: vowel shapes fitted from the figure-4 vowel images.
+"""Phoneme presets: vowel shapes fitted from the figure-4 vowel images, and the speaker.
 
-``vowels.json`` is written by ``jtongue presets build`` (package ``fitting``): one entry per
-vowel with its fitted :class:`~jtongue.ShapeParams` and the two-sided RMS of the fit.
+``jtongue presets build`` (package ``fitting``) writes ``vowels.json`` -- one entry per vowel
+with its :class:`~jtongue.ShapeParams` fitted on its own and the two-sided RMS of the fit --
+and ``speaker.json``: the seven vowels fitted jointly as one :class:`~jtongue.speaker.Speaker`
+(one anatomy, one volume) with the consonants of
+:data:`jtongue.speaker.CONSONANT_PLACES` derived by contact.  :func:`load` reads the vowels
+from ``vowels.json`` (the speech pipeline's targets) and the consonants from the speaker.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ VOWELS: dict[str, tuple[str, str]] = {
 }
 
 PRESET_FILE = "vowels.json"
+SPEAKER_FILE = "speaker.json"
 
 
 @lru_cache(maxsize=1)
@@ -39,20 +44,51 @@ def _document() -> dict[str, Any]:
     return json.loads(text)
 
 
+@lru_cache(maxsize=1)
+def speaker():
+    """The figure-4 speaker (:class:`~jtongue.speaker.Speaker`): the seven vowels fitted
+    jointly, the consonants by contact, and its ``rest`` pose."""
+    from ..speaker import Speaker
+
+    try:
+        text = resources.files(__package__).joinpath(SPEAKER_FILE).read_text()
+    except FileNotFoundError as exc:  # pragma: no cover - the file ships with the package
+        raise InputError(
+            f"preset file {SPEAKER_FILE} is missing; run `jtongue presets build`"
+        ) from exc
+    return Speaker.from_json(text)
+
+
 def reload() -> None:
-    """Forget the cached preset file (after ``jtongue presets build`` rewrote it)."""
+    """Forget the cached preset files (after ``jtongue presets build`` rewrote them)."""
     _document.cache_clear()
+    speaker.cache_clear()
 
 
 def names() -> list[str]:
-    """Names of the available presets (ARPAbet vowel symbols, figure-4 order)."""
+    """Names of the vowel presets (ARPAbet, figure-4 order); the consonant presets are
+    :func:`consonants` (both load with :func:`load`)."""
     return list(_document()["presets"].keys())
+
+
+def consonants() -> list[str]:
+    """The consonant presets (ARPAbet): the speaker's constrictions."""
+    from ..speaker import CONSONANT_PLACES
+
+    sp = speaker()
+    return [k for k in CONSONANT_PLACES if k in sp]
 
 
 def info(name: str) -> dict[str, Any]:
     """The whole entry of a preset: params, rms_mm, ipa, word, ..."""
     presets = _document()["presets"]
     key = name.upper()
+    if key not in presets and key in consonants():
+        from ..speaker import CONSONANT_PLACES
+
+        place, gap = CONSONANT_PLACES[key]
+        return {"params": speaker().params(key).to_dict(), "place": place, "gap_mm": gap,
+                "ipa": None, "word": None, "rms_mm": None, "source": "speaker.json"}
     if key not in presets:
         # accept IPA symbols too
         by_ipa = {v.get("ipa"): k for k, v in presets.items()}
