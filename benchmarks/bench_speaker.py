@@ -87,6 +87,11 @@ def compare(label: str, contours: dict, palate) -> list[tuple]:
         rows.append((f"{label}, {len(names)} shapes", what, f"{m['median']:.3f} mm",
                      f"{m['worst']:.3f} mm", m["violations"], f"{100 * m['spread']:.2f} %",
                      f"{t:.2f} s", f"{t / t_single:.1f}x"))
+    own = np.array([r.rms_mm for r in singles])
+    # two_sided measures the dorsal outline of the model's section, which a folded chain can
+    # reduce to a fragment; the one-by-one fits' own RMS (their outline rays) shows the misfit
+    print(f"{label}: one-by-one fits' own RMS (FitResult.rms_mm) median {np.median(own):.3f} mm, "
+          f"worst {own.max():.3f} mm", flush=True)
     print(f"{label}: joint anatomy thickness {sp.anatomy.thickness_mm:.2f} mm, rest lengths "
           f"{np.round(np.asarray(sp.anatomy.rest_lengths), 1).tolist()} mm, volume "
           f"{sp.volume_mm3:.0f} mm^3, {joint.steps} steps", flush=True)

@@ -176,9 +176,31 @@ def finish(contour: Contour, init: ShapeParams, spec: _Spec, free: tuple[str, ..
         params=params, rms_mm=rms, max_mm=mx, target_to_model_mm=d_t,
         model_to_target_mm=d_m_in, converged=converged, result=code, message=message,
         steps=int(steps), seconds=seconds, free=free, singular_values=sv, std=std,
-        model_contour_mm=outline[keep], initial_params=init, target_mm=contour.points,
+        model_contour_mm=outline_over_extent(outline, contour.points) if finite else outline[keep],
+        initial_params=init, target_mm=contour.points,
         noise_mm=noise if math.isfinite(noise) else math.nan, tip_visible=bool(tip_visible),
     )
+
+
+def _foot(line: np.ndarray, q: np.ndarray) -> tuple[int, np.ndarray]:
+    """Segment index and point of ``line`` nearest to ``q``."""
+    a, b = line[:-1], line[1:]
+    ab = b - a
+    t = np.clip(((q - a) * ab).sum(1) / np.maximum((ab ** 2).sum(1), 1e-300), 0.0, 1.0)
+    feet = a + t[:, None] * ab
+    i = int(np.argmin(((feet - q) ** 2).sum(1)))
+    return i, feet[i]
+
+
+def outline_over_extent(outline: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """The model's dorsal outline (root -> tip) from the foot of the target's root end to the
+    foot of its anterior end: the outline over the target's whole extent (the rays' points in
+    between, the feet interpolated on the outline's chords)."""
+    i0, p0 = _foot(outline, target[0])
+    i1, p1 = _foot(outline, target[-1])
+    if i1 < i0:  # a degenerate fit: fall back to the points between the two feet
+        i0, i1, p0, p1 = i1, i0, p1, p0
+    return np.concatenate([p0[None], outline[i0 + 1:i1 + 1], p1[None]])
 
 
 def result_text(code: int) -> str:

@@ -14,7 +14,8 @@ nine pose variables (:mod:`jtongue.speaker._variables`) from the vowel ``context
   velar and uvular ones;
 * no point of the midsagittal outline lies outside the palate (a smooth penalty);
 * the volume stays the speaker's (the width scale takes up the change, as in the joint fit);
-* and the pose changes as little as possible (a weak pull to the context in every variable).
+* and the tongue changes as little as possible: a pull of every median skeleton point to its
+  place in the vowel, weakest at the tip and strongest at the root (:data:`CHANGE_WEIGHTS_PER_MM`).
 
 Where along the place the contact falls is the solver's choice: the closest part of the
 place to the vowel's tongue moves least, so a velar stop after /i/ (body fronted) closes
@@ -82,14 +83,17 @@ PLACE_POINTS = 15
 SOFT_MIN_MM = 0.05
 CONTACT_WEIGHT = 10.0
 ARTICULATOR_WEIGHT = 3.0
-PENETRATION_WEIGHT = 30.0
+PENETRATION_WEIGHT = 100.0
 #: Softness (mm) of the penetration penalty.
 PENETRATION_SOFTNESS_MM = 0.03
 VOLUME_WEIGHT = 50.0
-#: Pull towards the context per unit of each pose variable (10 mm of tip, about 0.4 rad of an
-#: angle, 23 % of stretch): weak, so the constriction is reached, but what it does not need
-#: stays the vowel's.
-CHANGE_WEIGHT = 0.05
+#: Pull of each median skeleton point (tip, vl1, vl2, root) towards its place in the vowel,
+#: per mm: the root, held by the hyoid and the jaw, moves least; the tip most freely.  So the
+#: constriction raises the part of the tongue that makes it and leaves the rest the vowel's.
+CHANGE_WEIGHTS_PER_MM = (0.005, 0.01, 0.02, 0.05)
+#: A weaker pull per unit of every pose variable (keeps the stretches and the width scale,
+#: which the points see little, at the vowel's).
+CHANGE_WEIGHT = 0.01
 
 
 @dataclass(frozen=True)
@@ -228,7 +232,11 @@ def _residuals(u, args):
     # the speaker's volume
     r_vol = VOLUME_WEIGHT * (jnp.log(volume_estimate(P, rho, V0)) - jnp.log(vol_target))
     r_change = CHANGE_WEIGHT * (u - u_ctx)
-    return jnp.concatenate([r_contact[None], r_art[None], r_pen, r_vol[None], r_change])
+    P_ctx = skeleton(ShapeParams.from_vector(skeleton_params(
+        L, W, coronal, rho, V0, *pose_from_u(u_ctx))))
+    r_points = (jnp.asarray(CHANGE_WEIGHTS_PER_MM)[:, None] * (P[:4, :2] - P_ctx[:4, :2])).ravel()
+    return jnp.concatenate([r_contact[None], r_art[None], r_pen, r_vol[None], r_change,
+                            r_points])
 
 
 @jax.jit

@@ -1,0 +1,54 @@
+"""Figure for docs/speaker.md: consonants from contact on the figure-4 speaker.
+
+Writes ``docs/figures/speaker_constriction.png``: the velar closure /k/ solved from /i/ and from
+/u/ (Öhman: the closure after the fronted body lies further forward), and the alveolar
+closure /t/ and the alveolar fricative /s/ (1 mm channel) from /a/, each over the speaker's
+palate with the point of the place where the tongue is closest.
+
+Run: ``.venv/bin/python docs/figures/make_constriction.py``
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+
+import jtongue
+from jtongue import presets, sagittal_section
+from jtongue.render import PALATE_COLOR, draw_palate, save_figure
+from jtongue.speaker import solve_constriction
+
+OUT = Path(__file__).with_name("speaker_constriction.png")
+
+
+def main() -> None:
+    jtongue.configure()
+    speaker = presets.speaker()
+    panels = [("/k/ after /i/ and /u/", [("velar", "IY", 0.0, "tab:red"),
+                                         ("velar", "UW", 0.0, "tab:blue")]),
+              ("/t/ and /s/ after /a/", [("alveolar", "AA", 0.0, "tab:red"),
+                                         ("alveolar", "AA", 1.0, "tab:green")])]
+    fig, axes = plt.subplots(1, 2, figsize=(9, 4), constrained_layout=True)
+    for ax, (title, cases) in zip(axes, panels, strict=True):
+        draw_palate(ax, speaker.palate)
+        for place, ctx, gap, color in cases:
+            vowel = sagittal_section(speaker.params(ctx))
+            ax.plot(*vowel.T, color=color, lw=0.8, ls=":")
+            r = solve_constriction(speaker, place, ctx, gap)
+            sec = sagittal_section(r.params)
+            ax.plot(*sec.T, color=color, lw=1.6,
+                    label=f"{place} {gap:g} mm from {ctx}: gap {r.achieved_gap_mm:.2f} mm")
+            ax.plot(*r.contact_mm, "o", color=color, ms=5, mec="k")
+        ax.set_title(title)
+        ax.set_aspect("equal")
+        ax.set_xlim(-80, 15)
+        ax.set_ylim(-45, 30)
+        ax.legend(fontsize=7, loc="lower left")
+    axes[0].text(-78, 26, "dotted: the vowel; solid: the constriction", fontsize=7,
+                 color=PALATE_COLOR)
+    save_figure(fig, OUT, dpi=110)
+
+
+if __name__ == "__main__":
+    main()
