@@ -33,7 +33,7 @@ import numpy as np
 from jtongue import InputError
 from jtongue._config import float64
 from jtongue._padding import bucket
-from jtongue.geometry import Palate, dorsal_outline
+from jtongue.geometry import Palate, sagittal_section
 from jtongue.model import FIELD_INFO, ShapeParams, host_vector, skeleton
 from jtongue.speaker import Anatomy, Speaker
 from jtongue.speaker._anatomy import MIN_REST_MM, plausibility_violations, pose_from_params
@@ -171,16 +171,31 @@ def section_distances(params: ShapeParams, target_mm: np.ndarray) -> tuple[np.nd
     """Two-sided distances between a target contour and the model's own midsagittal section.
 
     Returns ``(target -> model, model -> target)``: the distance of every target point to the
-    dorsal outline of the section (:func:`jtongue.dorsal_outline`), and of every outline point
-    whose nearest target point is not an end of the target (the outline over the target's
-    extent) to the target.
+    closed section (:func:`jtongue.sagittal_section`), and of every point of the section over
+    the target's extent to the target.  The section over the target's extent is the arc of
+    the section between the points nearest to the target's two ends, of the two arcs the one
+    closer to the target (the upper surface; the other runs under the tongue), so no
+    assumption about the skeleton's shape enters.
     """
     T = np.asarray(target_mm, dtype=float)
-    outline = dorsal_outline(params, spacing_mm=0.5)
-    d_t, _ = _point_segment(T, outline)
-    d_m, s = _point_segment(outline, T)
-    inside = (s > 1e-6) & (s < len(T) - 1 - 1e-6)
-    return d_t, d_m[inside]
+    sec = sagittal_section(params, spacing_mm=0.5)
+    closed = np.concatenate([sec, sec[:1]])
+    d_t, _ = _point_segment(T, closed)
+    i0 = int(np.argmin(((sec - T[0]) ** 2).sum(1)))
+    i1 = int(np.argmin(((sec - T[-1]) ** 2).sum(1)))
+    n = len(sec)
+    forward = sec[np.arange(i0, i0 + (i1 - i0) % n + 1) % n]
+    backward = sec[np.arange(i0, i0 - (i0 - i1) % n - 1, -1) % n]
+    best = None
+    for arc in (forward, backward):
+        if len(arc) < 2:
+            continue
+        d_m, s = _point_segment(arc, T)
+        inside = (s > 1e-6) & (s < len(T) - 1 - 1e-6)
+        score = float(np.median(d_m))
+        if best is None or score < best[0]:
+            best = (score, d_m[inside])
+    return d_t, best[1] if best is not None else np.zeros(0)
 
 
 def two_sided(params: ShapeParams, target_mm: np.ndarray) -> tuple[float, float]:

@@ -42,9 +42,14 @@ MIN_REST_MM = MIN_SEGMENT_MM / (1.0 - MAX_STRETCH)
 #: segment to the next.  The dorsum is convex along its whole length (its muscles wrap round a
 #: convex body; the midsagittal outline of a tongue in MRI and X-ray shapes has no concave
 #: bend of more than about 20 degrees, at the blade of a retroflex or grooved tip), so a
-#: concave bend is limited to 30 degrees; a bend of more than 90 degrees makes the next segment
-#: run back alongside the one before, a chain folded on itself, which no tongue is.
-BEND_RANGE: tuple[float, float] = (math.radians(-30.0), math.radians(90.0))
+#: concave bend is limited to 30 degrees.  The three segments of the skeleton turn with the
+#: outline, which turns by up to about 220 degrees from the tip, pointing forwards and down,
+#: over the dorsum to the root, running down the pharynx (X-ray shapes of /i/ and /u/); so
+#: one bend may reach 120 degrees, where the next segment meets the one before at 60 degrees.
+#: Beyond that the segments approach running back alongside each other: a chain folded on
+#: itself, which no tongue is (:func:`plausibility_violations` also rejects a chain whose first
+#: and last segments cross).
+BEND_RANGE: tuple[float, float] = (math.radians(-30.0), math.radians(120.0))
 #: Range of the orientation ``a1`` of the anterior segment (from posterior, up positive): from
 #: a tip pointing 60 degrees downwards (tip lowered behind the lower incisors) to one pointing
 #: straight down from above (a curled, retroflex tip): the chain may turn, never fold.
