@@ -20,6 +20,12 @@ from ._contour import (
 )
 from ._result import FitResult as FitResult
 from ._settings import DEFAULT_FREE as DEFAULT_FREE, SOLVERS as SOLVERS
+from ._speaker import (
+    SpeakerFit as SpeakerFit,
+    fit_speaker as fit_speaker,
+    section_distances as section_distances,
+    two_sided as two_sided,
+)
 from ._workers import close_workers as close_workers
 
 __all__ = [
@@ -31,6 +37,10 @@ __all__ = [
     "FitResult",
     "fit_contour",
     "fit_contours",
+    "fit_speaker",
+    "SpeakerFit",
+    "section_distances",
+    "two_sided",
     "initial_pose",
     "prepare_contour",
 ]

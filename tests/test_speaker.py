@@ -92,7 +92,8 @@ def test_constriction_contacts_the_place_and_follows_the_vowel(fit, palate):
     back, front = by_front[0], by_front[-1]
     results = {ctx: solve_constriction(speaker, "velar", ctx) for ctx in (front, back)}
     for r in results.values():
-        assert abs(r.achieved_gap_mm) <= 0.3, r
+        assert r.converged, r.message
+        assert abs(r.achieved_gap_mm) <= 0.3
         assert r.max_penetration_mm <= 0.3
         assert r.volume_mm3 == pytest.approx(speaker.volume_mm3, rel=0.01)
         assert plausibility_violations(r.params) == []

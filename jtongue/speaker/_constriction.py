@@ -82,18 +82,22 @@ PLACE_POINTS = 15
 #: Softness (mm) of the minimum over the place's points.
 SOFT_MIN_MM = 0.05
 CONTACT_WEIGHT = 10.0
+#: A constriction is reached when the gap at the place is within this of the one asked and no
+#: point of the section lies further outside the palate.
+CONTACT_TOL_MM = 0.3
 ARTICULATOR_WEIGHT = 3.0
-PENETRATION_WEIGHT = 100.0
+PENETRATION_WEIGHT = 30.0
 #: Softness (mm) of the penetration penalty.
 PENETRATION_SOFTNESS_MM = 0.03
 VOLUME_WEIGHT = 50.0
 #: Pull of each median skeleton point (tip, vl1, vl2, root) towards its place in the vowel,
-#: per mm: the root, held by the hyoid and the jaw, moves least; the tip most freely.  So the
-#: constriction raises the part of the tongue that makes it and leaves the rest the vowel's.
-CHANGE_WEIGHTS_PER_MM = (0.005, 0.01, 0.02, 0.05)
-#: A weaker pull per unit of every pose variable (keeps the stretches and the width scale,
-#: which the points see little, at the vowel's).
-CHANGE_WEIGHT = 0.01
+#: per mm: only the root, held by the hyoid and the jaw (stronger pulls on the other points
+#: made the solve stall between contact and penetration on Maeda's speaker).
+CHANGE_WEIGHTS_PER_MM = (0.0, 0.0, 0.0, 0.01)
+#: Pull per unit of every pose variable (10 mm of tip, about 0.4 rad of an angle, 23 % of
+#: stretch): weak, so the constriction is reached, but what it does not need stays the
+#: vowel's.
+CHANGE_WEIGHT = 0.05
 
 
 @dataclass(frozen=True)
@@ -243,8 +247,8 @@ def _residuals(u, args):
 def _solve(u0, args):
     import optimistix as optx
 
-    solver = optx.LevenbergMarquardt(rtol=1e-6, atol=1e-6)
-    sol = optx.least_squares(_residuals, solver, u0, args=args, max_steps=200, throw=False)
+    solver = optx.LevenbergMarquardt(rtol=1e-5, atol=1e-5)
+    sol = optx.least_squares(_residuals, solver, u0, args=args, max_steps=400, throw=False)
     return sol.value, sol.result._value, sol.stats["num_steps"]
 
 
@@ -310,10 +314,20 @@ def solve_constriction(speaker: Speaker, place: str, context: str | ShapeParams,
     if float(np.max(ex)) > 0 and achieved < 0.05:
         achieved = -float(np.max(ex))
     volume = float(tessellate(params, spacing_mm=1.0).volume)
-    converged = finite and int(code) == 0
-    message = "converged" if converged else (
-        "solver produced non-finite values; returning the context" if not finite
-        else f"constriction solve stopped without converging after {int(steps)} steps")
+    reached = abs(achieved - gap) <= CONTACT_TOL_MM and float(np.max(ex)) <= CONTACT_TOL_MM
+    kept = abs(volume / speaker.volume_mm3 - 1.0) <= 0.02
+    converged = finite and int(code) == 0 and reached and kept
+    if not finite:
+        message = "solver produced non-finite values; returning the context"
+    elif not reached:
+        message = (f"the constriction missed: gap {achieved:.2f} mm at the place (asked "
+                   f"{gap:g} mm), penetration {float(np.max(ex)):.2f} mm")
+    elif not kept:
+        message = f"the volume changed by {100 * (volume / speaker.volume_mm3 - 1):+.1f} %"
+    elif int(code) != 0:
+        message = f"constriction solve stopped without converging after {int(steps)} steps"
+    else:
+        message = "converged"
     return Constriction(params=params, pose=new_pose, place=place, gap_mm=gap,
                         achieved_gap_mm=achieved, contact_mm=pts[j],
                         max_penetration_mm=float(np.max(ex)), volume_mm3=volume,
