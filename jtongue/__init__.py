@@ -47,10 +47,14 @@ __version__ = "0.1.0"
 _enable_cache()  # results are the same with or without it; see jtongue._config
 
 #: Subpackages imported on first attribute access (fitting and meshing do not pay for them).
-_LAZY = ("animation", "coarticulation", "edit", "presets", "render", "speech")
+_LAZY = ("animation", "coarticulation", "edit", "presets", "render", "speaker", "speech")
 
 
 def __getattr__(name: str):
+    if name == "Speaker":  # one speaker, one tongue (jtongue.speaker), imported on first use
+        from .speaker import Speaker
+
+        return Speaker
     if name in _LAZY:
         import importlib
 

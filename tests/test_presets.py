@@ -1,6 +1,7 @@
 import json
 
 import numpy as np
+import pytest
 
 import jtongue
 from fitting.presets import preset_dir
@@ -29,8 +30,12 @@ def test_presets_load_by_arpabet_and_ipa_and_unknown_names_fail():
 def test_presets_list_prints_the_seven_vowels_with_their_rms(capsys):
     assert main(["presets", "list"]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert len(lines) == len(VOWELS) == 7
-    for line, (name, (ipa, word)) in zip(lines, VOWELS.items(), strict=True):
+    consonants = jtongue.presets.consonants()
+    assert len(lines) == len(VOWELS) + len(consonants) and len(VOWELS) == 7
+    for line, name in zip(lines[len(VOWELS):], consonants, strict=True):
+        place, gap = jtongue.speaker.CONSONANT_PLACES[name]
+        assert line.split() == [name, place, "constriction,", "gap", f"{gap:g}", "mm"], line
+    for line, (name, (ipa, word)) in zip(lines[:len(VOWELS)], VOWELS.items(), strict=True):
         rms = jtongue.presets.info(name)["rms_mm"]
         assert line.split() == [name, f"/{ipa}/", word, "rms", f"{rms:.3f}", "mm"], line
 
@@ -57,6 +62,16 @@ def test_presets_build_rebuilds_the_committed_presets_from_the_images(tmp_path, 
         assert abs(kept["rms_mm"] - entry["rms_mm"]) < 1e-3
     assert (tmp_path / "vowels.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (preset_dir() / PRESET_FILE).read_bytes() == committed  # --out leaves them alone
+    # the one speaker: the vowels fitted jointly and the consonants by contact, as committed
+    built = jtongue.Speaker.load(tmp_path / "speaker.json")
+    kept = jtongue.presets.speaker()
+    assert built.names == kept.names and "K" in built.names and "rest" in built.names
+    assert built.anatomy.thickness_mm == pytest.approx(kept.anatomy.thickness_mm, rel=1e-3)
+    for name in built.names:
+        a = np.array(list(built.params(name).to_dict().values()))
+        b = np.array(list(kept.params(name).to_dict().values()))
+        np.testing.assert_allclose(a, b, rtol=1e-3, atol=1e-3, err_msg=name)
+    assert "one speaker (joint fit)" in printed
 
 
 def test_presets_build_into_a_missing_folder_exits_2(tmp_path, capsys):
