@@ -44,17 +44,8 @@ def preset_dir() -> Path:
 
 def fit_vowel_images(image_dir: str | os.PathLike | None = None) -> dict[str, FitResult]:
     """Digitise and fit the seven clean figure-4 vowel images; ARPAbet name -> FitResult."""
-    from data_synthetic import digitize
-    from data_synthetic.dataset import dataset_path
-
-    folder = Path(image_dir) if image_dir is not None else dataset_path("clean")
     palate = Palate.default()
-    contours = {}
-    for name in VOWELS:
-        image = folder / f"{name}.png"
-        if not image.exists():
-            raise InputError(f"figure-4 image {image} is missing; run `jtongue synth`")
-        contours[name] = digitize(image)
+    contours = digitise_vowel_images(image_dir)
     best: dict[str, FitResult] | None = None
     for t in PRESET_THICKNESS_MM:
         base = ShapeParams.default().replace(V0=float(ShapeParams.default().rho) / t)

@@ -33,15 +33,16 @@ PRESET_FILE = "vowels.json"
 SPEAKER_FILE = "speaker.json"
 
 
+def _read(file: str) -> str:
+    try:
+        return resources.files(__package__).joinpath(file).read_text()
+    except FileNotFoundError as exc:  # pragma: no cover - the file ships with the package
+        raise InputError(f"preset file {file} is missing; run `jtongue presets build`") from exc
+
+
 @lru_cache(maxsize=1)
 def _document() -> dict[str, Any]:
-    try:
-        text = resources.files(__package__).joinpath(PRESET_FILE).read_text()
-    except FileNotFoundError as exc:  # pragma: no cover - the file ships with the package
-        raise InputError(
-            f"preset file {PRESET_FILE} is missing; run `jtongue presets build`"
-        ) from exc
-    return json.loads(text)
+    return json.loads(_read(PRESET_FILE))
 
 
 @lru_cache(maxsize=1)
@@ -50,13 +51,7 @@ def speaker():
     jointly, the consonants by contact, and its ``rest`` pose."""
     from ..speaker import Speaker
 
-    try:
-        text = resources.files(__package__).joinpath(SPEAKER_FILE).read_text()
-    except FileNotFoundError as exc:  # pragma: no cover - the file ships with the package
-        raise InputError(
-            f"preset file {SPEAKER_FILE} is missing; run `jtongue presets build`"
-        ) from exc
-    return Speaker.from_json(text)
+    return Speaker.from_json(_read(SPEAKER_FILE))
 
 
 def reload() -> None:
