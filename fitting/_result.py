@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from jtongue.geometry._outline import RAY_TOL_MM
+from jtongue.geometry._outline import RAY_TOL_MM, nearest_on_polyline
 from jtongue.model import ShapeParams, host_params, host_vector
 
 from ._contour import Contour
@@ -182,22 +182,11 @@ def finish(contour: Contour, init: ShapeParams, spec: _Spec, free: tuple[str, ..
     )
 
 
-def _foot(line: np.ndarray, q: np.ndarray) -> tuple[int, np.ndarray]:
-    """Segment index and point of ``line`` nearest to ``q``."""
-    a, b = line[:-1], line[1:]
-    ab = b - a
-    t = np.clip(((q - a) * ab).sum(1) / np.maximum((ab ** 2).sum(1), 1e-300), 0.0, 1.0)
-    feet = a + t[:, None] * ab
-    i = int(np.argmin(((feet - q) ** 2).sum(1)))
-    return i, feet[i]
-
-
 def outline_over_extent(outline: np.ndarray, target: np.ndarray) -> np.ndarray:
     """The model's dorsal outline (root -> tip) from the foot of the target's root end to the
     foot of its anterior end: the outline over the target's whole extent (the rays' points in
     between, the feet interpolated on the outline's chords)."""
-    i0, p0 = _foot(outline, target[0])
-    i1, p1 = _foot(outline, target[-1])
+    _, (p0, p1), (i0, i1), _ = nearest_on_polyline(target[[0, -1]], outline)
     if i1 < i0:  # a degenerate fit: fall back to the points between the two feet
         i0, i1, p0, p1 = i1, i0, p1, p0
     return np.concatenate([p0[None], outline[i0 + 1:i1 + 1], p1[None]])

@@ -34,6 +34,7 @@ from jtongue import InputError
 from jtongue._config import float64
 from jtongue._padding import bucket
 from jtongue.geometry import Palate, sagittal_section
+from jtongue.geometry._outline import nearest_on_polyline
 from jtongue.model import FIELD_INFO, ShapeParams, host_vector, skeleton
 from jtongue.speaker import Anatomy, Speaker
 from jtongue.speaker._anatomy import MIN_REST_MM, plausibility_violations, pose_from_params
@@ -155,18 +156,6 @@ class SpeakerFit:
 
 
 # ---------------------------------------------------------------------- distances
-def _point_segment(points: np.ndarray, line: np.ndarray):
-    """Distance of every point to the polyline ``line`` and the foot's arc parameter."""
-    a, b = line[:-1], line[1:]
-    ab = b - a
-    L2 = np.maximum((ab ** 2).sum(1), 1e-300)
-    t = np.clip(((points[:, None, :] - a[None]) * ab[None]).sum(-1) / L2, 0.0, 1.0)
-    foot = a[None] + t[..., None] * ab[None]
-    d = np.linalg.norm(points[:, None, :] - foot, axis=-1)
-    k = np.argmin(d, axis=1)
-    return d[np.arange(len(points)), k], k + t[np.arange(len(points)), k]
-
-
 def section_distances(params: ShapeParams, target_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two-sided distances between a target contour and the model's own midsagittal section.
 
@@ -180,7 +169,7 @@ def section_distances(params: ShapeParams, target_mm: np.ndarray) -> tuple[np.nd
     T = np.asarray(target_mm, dtype=float)
     sec = sagittal_section(params, spacing_mm=0.5)
     closed = np.concatenate([sec, sec[:1]])
-    d_t, _ = _point_segment(T, closed)
+    d_t = nearest_on_polyline(T, closed)[0]
     i0 = int(np.argmin(((sec - T[0]) ** 2).sum(1)))
     i1 = int(np.argmin(((sec - T[-1]) ** 2).sum(1)))
     n = len(sec)
@@ -190,7 +179,8 @@ def section_distances(params: ShapeParams, target_mm: np.ndarray) -> tuple[np.nd
     for arc in (forward, backward):
         if len(arc) < 2:
             continue
-        d_m, s = _point_segment(arc, T)
+        d_m, _, k, t = nearest_on_polyline(arc, T)
+        s = k + t
         inside = (s > 1e-6) & (s < len(T) - 1 - 1e-6)
         score = float(np.median(d_m))
         if best is None or score < best[0]:

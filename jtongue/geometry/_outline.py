@@ -218,3 +218,19 @@ def polyline_signed_distance(q: jnp.ndarray, line: jnp.ndarray, mask=None):
     radial = jnp.where(cross >= 0, 1.0, -1.0) * jnp.sqrt(dx * dx + dy * dy + 1e-18)
     inner = (tk > 0.0) & (tk < 1.0)
     return jnp.where(inner, perp, radial), k + tk
+
+
+def nearest_on_polyline(points: np.ndarray, line: np.ndarray):
+    """For every point (N, 2), on the polyline ``line`` (M, 2) (host arrays, its segments, not
+    only its vertices): ``(distance (N,), foot point (N, 2), segment k (N,), fraction t (N,))``
+    of the nearest foot, at fraction ``t`` of segment ``k``."""
+    points = np.asarray(points, dtype=float)
+    a, b = line[:-1], line[1:]
+    ab = b - a
+    t = np.clip(((points[:, None, :] - a[None]) * ab[None]).sum(-1)
+                / np.maximum((ab ** 2).sum(1), 1e-300), 0.0, 1.0)
+    feet = a[None] + t[..., None] * ab[None]
+    d = np.linalg.norm(points[:, None, :] - feet, axis=-1)
+    k = np.argmin(d, axis=1)
+    rows = np.arange(len(points))
+    return d[rows, k], feet[rows, k], k, t[rows, k]

@@ -222,26 +222,33 @@ class Pose(eqx.Module):
             raise InputError(f"{where}: {exc}") from exc
 
 
+def skeleton_params(L, W, coronal, rho, V0, tip, angles, stretch, width):
+    """The flat :class:`~jtongue.ShapeParams` vector (FIELDS order) of a pose on an anatomy
+    given as arrays: the one map of :func:`pose_params` (jittable, differentiable)."""
+    lengths = L * (1.0 + stretch)
+    widths = W * width / (1.0 + stretch)
+    zero = jnp.zeros_like(tip[0])
+    return jnp.stack([
+        tip[0], tip[1], zero, lengths[0], lengths[1], lengths[2],
+        widths[0], widths[0], widths[1], widths[1], widths[2], widths[2],
+        angles[0], angles[1], angles[2],
+        coronal[0] + zero, coronal[0] + zero, coronal[1] + zero, coronal[1] + zero,
+        coronal[2] + zero, coronal[2] + zero, rho + zero, V0 + zero,
+    ])
+
+
+
 def pose_params(anatomy: Anatomy, pose: Pose) -> ShapeParams:
     """The :class:`~jtongue.ShapeParams` of ``pose`` on ``anatomy`` (jittable, differentiable).
 
     Median length ``i`` is ``L_i (1 + s_i)``; the lateral edges of row ``i`` are
     ``W_i w / (1 + s_i)`` long on both sides, at the row's coronal elevation; ``z0 = 0``.
     """
-    L = jnp.asarray(anatomy.rest_lengths)
-    W = jnp.asarray(anatomy.rest_widths)
-    c = jnp.asarray(anatomy.coronal)
-    s = jnp.asarray(pose.stretch)
-    lengths = L * (1.0 + s)
-    widths = W * pose.width_scale / (1.0 + s)
-    tip, a = jnp.asarray(pose.tip), jnp.asarray(pose.angles)
-    zero = jnp.zeros_like(tip[0])
-    return ShapeParams(
-        x0=tip[0], y0=tip[1], z0=zero, l1=lengths[0], l2=lengths[1], l3=lengths[2],
-        l4=widths[0], l5=widths[0], l6=widths[1], l7=widths[1], l8=widths[2], l9=widths[2],
-        a1=a[0], a2=a[1], a3=a[2], c4=c[0], c5=c[0], c6=c[1], c7=c[1], c8=c[2], c9=c[2],
-        rho=jnp.asarray(anatomy.rho) + zero, V0=jnp.asarray(anatomy.V0) + zero,
-    )
+    return ShapeParams.from_vector(skeleton_params(
+        jnp.asarray(anatomy.rest_lengths), jnp.asarray(anatomy.rest_widths),
+        jnp.asarray(anatomy.coronal), jnp.asarray(anatomy.rho), jnp.asarray(anatomy.V0),
+        jnp.asarray(pose.tip), jnp.asarray(pose.angles), jnp.asarray(pose.stretch),
+        jnp.asarray(pose.width_scale)))
 
 
 def host_pose_params(anatomy: Anatomy, pose: Pose) -> ShapeParams:

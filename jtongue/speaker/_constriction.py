@@ -36,7 +36,7 @@ import numpy as np
 from .._errors import InputError
 from .._padding import bucket
 from ..geometry import Palate, dorsal_outline
-from ..geometry._outline import outline_points
+from ..geometry._outline import nearest_on_polyline, outline_points
 from ..model import MIDSAGITTAL_TOPOLOGY, ShapeParams, field_analytic, skeleton
 from ._anatomy import Pose, host_pose_params
 from ._variables import (
@@ -187,15 +187,6 @@ def _onto_palate(palate: Palate, pts: np.ndarray) -> np.ndarray:
     return np.asarray(_onto_palate_jit(palate, jnp.asarray(pts, dtype=float)))
 
 
-def _polyline_distance(points: np.ndarray, line: np.ndarray) -> np.ndarray:
-    """Distance of every point to the polyline ``line`` (segments, not vertices)."""
-    a, b = line[:-1], line[1:]
-    ab = b - a
-    t = np.clip(((points[:, None] - a[None]) * ab[None]).sum(-1)
-                / np.maximum((ab ** 2).sum(1), 1e-300), 0.0, 1.0)
-    return np.linalg.norm(points[:, None] - (a[None] + t[..., None] * ab[None]), axis=-1).min(1)
-
-
 def _segment_distance(q, a, b):
     ab = b - a
     t = jnp.clip(jnp.dot(q - a, ab) / jnp.maximum(jnp.dot(ab, ab), 1e-12), 0.0, 1.0)
@@ -308,7 +299,7 @@ def solve_constriction(speaker: Speaker, place: str, context: str | ShapeParams,
     section = dorsal_outline(params)
     ex = midsagittal_excess(speaker.palate, section)
     # gap at the place: distance from each place point to the section, negative inside it
-    d = _polyline_distance(pts, section)
+    d = nearest_on_polyline(pts, section)[0]
     j = int(np.argmin(d))
     achieved = float(d[j])
     if float(np.max(ex)) > 0 and achieved < 0.05:

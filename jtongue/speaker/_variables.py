@@ -91,21 +91,6 @@ def v_from_anatomy(anatomy: Anatomy, volume_estimate: float) -> np.ndarray:
                            [np.log(volume_estimate)]])
 
 
-def skeleton_params(L, W, coronal, rho, V0, tip, angles, stretch, width):
-    """The flat :class:`~jtongue.ShapeParams` vector (FIELDS order) of a pose on an anatomy
-    given as arrays: the same map as :func:`jtongue.speaker.pose_params`."""
-    lengths = L * (1.0 + stretch)
-    widths = W * width / (1.0 + stretch)
-    zero = jnp.zeros_like(tip[0])
-    return jnp.stack([
-        tip[0], tip[1], zero, lengths[0], lengths[1], lengths[2],
-        widths[0], widths[0], widths[1], widths[1], widths[2], widths[2],
-        angles[0], angles[1], angles[2],
-        coronal[0] + zero, coronal[0] + zero, coronal[1] + zero, coronal[1] + zero,
-        coronal[2] + zero, coronal[2] + zero, rho + zero, V0 + zero,
-    ])
-
-
 # ---------------------------------------------------------------------- volume estimate
 #: Cells of the volume estimate's grid along x, y and z >= 0 (the skeleton is mirror-symmetric,
 #: so half the grid suffices).  Measured on 16 symmetric random tongues: mesh volume (0.5 mm
