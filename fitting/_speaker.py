@@ -37,7 +37,12 @@ from jtongue.geometry import Palate, sagittal_section
 from jtongue.geometry._outline import nearest_on_polyline
 from jtongue.model import FIELD_INFO, ShapeParams, host_vector, skeleton
 from jtongue.speaker import Anatomy, Speaker
-from jtongue.speaker._anatomy import MIN_REST_MM, plausibility_violations, pose_from_params
+from jtongue.speaker._anatomy import (
+    MIN_REST_MM,
+    plausibility_violations,
+    pose_from_params,
+    skeleton_params,
+)
 from jtongue.speaker._constriction import midsagittal_excess
 from jtongue.speaker._variables import (
     ANATOMY_NAMES,
@@ -46,7 +51,6 @@ from jtongue.speaker._variables import (
     anatomy_from_v,
     pose_from_u,
     pose_of_u,
-    skeleton_params,
     u_from_pose,
     v_from_anatomy,
     volume_estimate,

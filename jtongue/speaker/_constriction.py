@@ -38,12 +38,11 @@ from .._padding import bucket
 from ..geometry import Palate, dorsal_outline
 from ..geometry._outline import nearest_on_polyline, outline_points
 from ..model import MIDSAGITTAL_TOPOLOGY, ShapeParams, field_analytic, skeleton
-from ._anatomy import Pose, host_pose_params
+from ._anatomy import Pose, host_pose_params, skeleton_params
 from ._variables import (
     anatomy_from_v,
     pose_from_u,
     pose_of_u,
-    skeleton_params,
     u_from_pose,
     v_from_anatomy,
     volume_estimate,
