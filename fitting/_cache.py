@@ -15,6 +15,7 @@ from types import ModuleType
 
 import jax
 
+from jtongue._export import compile_exported as _compile_exported, file_digest
 from jtongue.geometry import _outline
 
 from . import _problem, _programs, _settings
@@ -72,60 +73,14 @@ def _export_path(key) -> Path | None:
     return folder / f"{digest}.jaxexport"
 
 
-def _export(flat, leaves):
-    """``jax.export`` the program, allowing the LAPACK custom calls of the linear solves.
-
-    Exports are only read back by the same jax build on the same machine (the file name holds a
-    digest of the versions and the sources), so the custom calls' lack of a cross-version
-    compatibility guarantee does not matter here.
-    """
-    import re
-
-    checks: list = []
-    for _ in range(8):
-        try:
-            return jax.export.export(jax.jit(flat), disabled_checks=checks)(*leaves)
-        except ValueError as exc:
-            names = set(re.findall(r"custom_call @(\w+)", str(exc)))
-            new = [jax.export.DisabledSafetyCheck.custom_call(n) for n in sorted(names)]
-            if not new:
-                raise
-            checks += new
-    raise RuntimeError("could not export the fit program")  # pragma: no cover
-
-
 def compile_exported(flat, leaves, key, extra_sources: tuple[Path, ...] = ()):
     """Compile the program ``flat(*leaves) -> tuple of arrays``, from a serialized export when
     one exists for ``key`` (and the sources it is traced from; ``extra_sources``: files besides
-    :func:`_traced_sources`), else tracing and exporting it.  Tracing a fit program costs
-    seconds, loading its export milliseconds."""
-    path = _export_path((key, tuple(_file_digest(f) for f in extra_sources)))
-    exported = None
-    if path is not None and path.exists():
-        try:
-            exported = jax.export.deserialize(bytearray(path.read_bytes()))
-        except Exception:  # a stale or unreadable file, or no flatbuffers: trace again
-            exported = None
-    if exported is None:
-        exported = _export(flat, leaves)
-        if path is not None:
-            try:
-                from jtongue._io import write_bytes_atomic
-
-                write_bytes_atomic(path, bytes(exported.serialize()))
-            except (OSError, ValueError, ImportError):  # no flatbuffers: trace every process
-                pass
-    lowered = jax.jit(exported.call).lower(*leaves)
-    try:
-        return lowered.compile(COMPILER_OPTIONS)
-    except Exception:  # pragma: no cover - an XLA build without these options
-        return lowered.compile()
-
-
-def _file_digest(path: Path) -> str:
-    import hashlib
-
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+    :func:`_traced_sources`), else tracing and exporting it
+    (:func:`jtongue._export.compile_exported`).  Tracing a fit program costs seconds, loading
+    its export milliseconds."""
+    path = _export_path((key, tuple(file_digest(f) for f in extra_sources)))
+    return _compile_exported(flat, leaves, path, COMPILER_OPTIONS)
 
 
 def _compile_program(kind: str, spec: _Spec, prob, solver_name: str, max_steps: int | None,

@@ -49,6 +49,7 @@ from jtongue.speaker._variables import (
     N_POSE,
     POSE_NAMES,
     anatomy_from_v,
+    half_width_residual,
     pose_from_u,
     pose_of_u,
     u_from_pose,
@@ -223,8 +224,10 @@ def _shape_residuals(v, u, prob, active, vol_scale, u_pad, spec, rho, coronal):
     parts = [r_t, r_m]
     if spec.palate:
         parts.append(palate_residuals(prob, outline))
-    est = volume_estimate(skeleton(params), rho, V0)
+    P = skeleton(params)
+    est = volume_estimate(P, rho, V0)
     parts.append(VOLUME_WEIGHT * (jnp.log(est * vol_scale) - jnp.log(volume))[None])
+    parts.append(half_width_residual(P, rho / V0)[None])
     parts.append(ANGLE_PRIOR * u[2:5])
     parts.append(STRETCH_PRIOR * u[5:8])
     parts.append(WIDTH_PRIOR * u[8:9])

@@ -112,7 +112,7 @@ def build_speaker(out_dir: str | os.PathLike | None = None, *,
     Returns the path and the :class:`fitting.SpeakerFit`.  A joint fit or a constriction that
     fails raises, so a broken speaker file is never written.
     """
-    from jtongue.speaker import CONSONANT_PLACES, solve_constriction
+    from jtongue.speaker import CONSONANT_PLACES, solve_constriction_from
 
     from ._speaker import fit_speaker
 
@@ -127,7 +127,11 @@ def build_speaker(out_dir: str | os.PathLike | None = None, *,
     speaker = fit.speaker.with_poses({"rest": fit.speaker.rest_pose()})
     poses = {}
     for phoneme, (place, gap) in CONSONANT_PLACES.items():
-        r = solve_constriction(speaker, place, "rest", gap)
+        # from the rest, else from the consonants of the same place and the vowels solved
+        starts = [poses[p] for p, (pl, _) in CONSONANT_PLACES.items()
+                  if pl == place and p in poses]
+        starts += [speaker.pose(n) for n in fit.speaker.names]
+        r = solve_constriction_from(speaker, place, "rest", gap, starts)
         if abs(r.achieved_gap_mm - gap) > 0.3 or r.max_penetration_mm > 0.3:
             raise InputError(f"constriction of {phoneme} ({place}, {gap} mm) missed: gap "
                              f"{r.achieved_gap_mm:.2f} mm, penetration "

@@ -78,7 +78,8 @@ def test_frame_count_is_duration_times_fps(tracks, fps):
 def test_frames_at_the_tracks_rate_take_the_model_values_unchanged(tracks, anim):
     assert not anim.info["resampled"]
     np.testing.assert_array_equal(anim.coarticulated, tracks.params)
-    still = ~anim.pass1.changed
+    still = ~anim.pass1.changed  # neither pass 1 nor the palate clearing moved them
+    still[anim.info["cleared_frames"]] = False
     assert still.any() and not still.all()
     np.testing.assert_array_equal(anim.params[still], tracks.params[still])
     np.testing.assert_array_equal(anim.au_matrix, tracks.au_matrix)  # the lips as modelled
@@ -96,21 +97,16 @@ def test_animation_aus_are_views_of_its_matrix_at_the_frame_times(tracks, frames
 
 
 def test_skeleton_at_keyframe_times_equals_the_coarticulated_targets(tracks, anim):
-    """Key-frames where pass 1 has nothing to do are met exactly (the interpolation runs
-    through every key-frame); where it acts, every point but the fixed root vl3 ends inside the
-    virtual palate."""
+    """The speaker's targets lie inside the palate (contacts within the clearing tolerance),
+    so pass 1 (with the speaker's margins) and the clearing leave every key-frame as the
+    model made it: the interpolation runs through every key-frame."""
     times = np.array([k.time for k in tracks.keyframes])
     got = anim.skeleton_at(times)
     want = np.stack([np.asarray(skeleton(k.shape_params)) for k in tracks.keyframes])
-    virt = anim.palate.virtual()
-    raw_excess = np.maximum(np.asarray(virt.sphere_excess(want)),
-                            np.asarray(virt.teeth_excess(want)))
-    untouched = (raw_excess <= 0).all(axis=1)
-    assert untouched.any() and not untouched.all()
-    np.testing.assert_allclose(got[untouched], want[untouched], atol=1e-9, rtol=0)
-    after = np.maximum(np.asarray(virt.sphere_excess(got)), np.asarray(virt.teeth_excess(got)))
-    assert np.all(after[~untouched][:, [0, 1, 2, 4, 5, 6, 7, 8, 9]] <= 1e-9)
-    assert np.abs(got[~untouched] - want[~untouched]).max() > 1.0  # pass 1 really moved them
+    np.testing.assert_allclose(got, want, atol=1e-9, rtol=0)
+    # pass 1 keeps the speaker's median points one thickness inside, not the default 11.5 mm
+    thickness = tracks.info["speaker"]["thickness_mm"]
+    assert anim.margin <= thickness + 1e-9 and anim.margin != anim.palate.margin
 
 
 def test_resampling_passes_through_every_keyframe_and_holds_without_overshoot(tracks):
@@ -133,24 +129,43 @@ def test_every_frame_mesh_is_watertight_and_inside_the_palate(anim, frames):
     # One containment call over all vertices (one array shape, one compile).
     inside = np.asarray(pal.contains(np.vstack([f.mesh.vertices for f in frames]), tol=1e-6))
     assert bool(inside.all())
-    # Without the passes the stops' contacts push the surface through the palate.
-    k = int(np.flatnonzero(anim.segments == 1)[-1])  # a frame in the hold of /t/
-    raw = jtongue.tessellate(jtongue.ShapeParams.from_vector(anim.coarticulated[k]),
+    # In the hold of /t/ the tongue touches the palate before pass 2: its surface reaches it
+    # (within the contact tolerance), and pass 2 flattens only a few points of the contact.
+    hold = [kf for kf in anim.tracks.keyframes if kf.phoneme == "T"][0]
+    k = int(np.argmin(np.abs(anim.times - hold.time)))
+    raw = jtongue.tessellate(jtongue.ShapeParams.from_vector(anim.params[k]),
                              spacing_mm=anim.spacing_mm)
-    assert not bool(np.all(pal.contains(raw.vertices, tol=1e-6)))
+    excess = np.asarray(pal.excess(raw.vertices))
+    assert -0.5 < excess.max() < 0.3
+    assert frames[k].projected_vertices < 0.01 * len(raw.vertices)
 
 
 def test_round_trip_through_tracks_json_changes_nothing(anim, tmp_path):
     path = tmp_path / "t.json"
     anim.to_tracks().save(path)
     again = animate(Tracks.from_json(path))
-    # Pass 1 is idempotent: corrected skeletons sit on or inside the virtual palate.
+    # Pass 1, the volume and the clearing are idempotent: the frames come back unchanged.
     np.testing.assert_allclose(again.params, anim.params, atol=1e-9, rtol=0)
-    assert anim.pass1.changed.any() and not again.pass1.changed.any()
+    assert not again.pass1.changed.any() and not again.info["cleared_frames"]
 
 
-def test_keep_volume_gives_frames_the_first_frames_volume(tracks):
-    a = animate(tracks, keep_volume=True)
+def test_every_frame_has_the_speakers_volume_by_default(tracks, anim, frames):
+    speaker = tracks.info["speaker"]
+    assert anim.info["volume_mode"] == "widths"
+    assert anim.rest_volume_mm3 == pytest.approx(speaker["volume_mm3"])
+    volumes = np.array([f.mesh.volume for f in frames]) / speaker["volume_mm3"]
+    assert np.all(np.abs(volumes - 1.0) <= 0.02), volumes
+    # the widths carry the volume: the thickness is the speaker's in every frame
+    np.testing.assert_allclose(anim.params[:, -1], anim.params[0, -1], rtol=0, atol=0)
+
+
+def test_keep_volume_gives_frames_of_free_presets_the_first_frames_volume():
+    from jtongue.coarticulation import default_targets
+
+    free = coarticulate(_timeline(), fps=FPS, targets=default_targets())
+    assert "speaker" not in free.info
+    a = animate(free, keep_volume=True)
+    assert a.info["volume_mode"] == "V0"
     for k in (3, 6):
         f = a.frame(k)
         assert f.volume_error is not None and abs(f.volume_error) <= 0.005

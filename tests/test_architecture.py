@@ -22,7 +22,8 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("jtongue", "fitting", "data_synthetic")
 #: jtongue's private top-level helpers: every layer may use them.
-HELPERS = frozenset({"jtongue._errors", "jtongue._io", "jtongue._padding", "jtongue._config"})
+HELPERS = frozenset({"jtongue._errors", "jtongue._io", "jtongue._padding", "jtongue._config",
+                     "jtongue._export"})
 
 
 @dataclass(frozen=True)
@@ -295,7 +296,8 @@ ALLOWED["jtongue.speaker"] = {"jtongue.model", "jtongue.tessellate", "jtongue.ge
                               "geometry._palate"}
 ALLOWED["jtongue.presets"] = ALLOWED["jtongue.speaker"] | {"jtongue.speaker"}
 ALLOWED["jtongue.coarticulation"] = (
-    ALLOWED["jtongue.render"] | {"jtongue.render", "jtongue.speech", "jtongue.presets"})
+    ALLOWED["jtongue.render"] | {"jtongue.render", "jtongue.speech", "jtongue.presets",
+                                 "jtongue.speaker"})
 ALLOWED["jtongue.animation"] = ALLOWED["jtongue.coarticulation"] | {"jtongue.coarticulation"}
 ALLOWED["jtongue.edit"] = ALLOWED["jtongue.coarticulation"] | {"jtongue.coarticulation"}
 

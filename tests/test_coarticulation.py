@@ -249,21 +249,40 @@ def test_each_median_point_arrives_at_its_own_time():
     assert arrival[-1] - arrival[0] > 0.005
 
 
-def _peak_and_curvature(text, rate):
+def _vowel_undershoot_and_curvature(text, rate):
+    """Per vowel: how far (mm) its median points end from its target at its key time, and the
+    fraction of the way from the previous key-frame that they cover; curvature at targets."""
     tl = from_text(text, backend="cmudict", rate=rate).timeline
     plan = lookahead_plan(tl)
-    v, _ = plan.evaluate(np.arange(0.0, tl.duration, 0.002))
-    at_targets = plan.evaluate([g.key_time for g in plan.gestures
-                                if g.tongue is not None and g.role != "rest"])[0]
-    return measures.displacement(v).max(), measures.curvature(at_targets)
+    keys = [g for g in plan.gestures if g.tongue is not None]
+    at = plan.evaluate([g.key_time for g in keys])[0]
+    miss, covered = [], []
+    for k in range(1, len(keys)):
+        if not keys[k].is_vowel:
+            continue
+        reached, aimed = measures.median_points(at[k])[0], measures.median_points(
+            keys[k].tongue)[0]
+        before = measures.median_points(at[k - 1])[0]
+        miss.append(np.linalg.norm(reached - aimed, axis=1).max())
+        way = np.linalg.norm(aimed - before, axis=1).max()
+        covered.append(1.0 - miss[-1] / way if way > 1.0 else 1.0)
+    forms = [k for k, g in enumerate(keys) if g.role != "rest"]
+    return np.array(miss), np.array(covered), measures.curvature(at[forms]), plan.relative_rate
 
 
 @pytest.mark.parametrize("text", ["the tongue moves quickly between teeth and palate",
                                   "popcorn, strew, construe"])
-def test_doubling_the_rate_lowers_peak_displacement_and_keeps_curvature_at_targets(text):
-    peak1, curv1 = _peak_and_curvature(text, 1.0)
-    peak2, curv2 = _peak_and_curvature(text, 2.0)
-    assert peak2 < 0.97 * peak1
+def test_doubling_the_rate_lowers_vowel_displacement_and_keeps_curvature_at_targets(text):
+    miss1, cover1, curv1, r1 = _vowel_undershoot_and_curvature(text, 1.0)
+    miss2, cover2, curv2, r2 = _vowel_undershoot_and_curvature(text, 2.0)
+    assert r1 < 1.2 and r2 > 1.6
+    # at the reference rate every vowel is its target at its key time (the speaker's pose) ...
+    assert miss1.max() <= 0.3
+    # ... at double rate its placement covers L(T) / L(2T) of the way (73-92 % for vowels of
+    # 30-75 ms, CoarticulationConfig.tongue_undershoot_tau_s): measured on the median points
+    assert np.median(miss2) > 0.3
+    assert 0.6 < np.median(cover2) < 0.97
+    # the form is always reached: the bends at the key-frames are the same
     assert np.abs(curv2 / curv1 - 1).max() < 0.05
 
 
@@ -293,27 +312,51 @@ def test_loudness_accentuates_curvature_at_targets():
             assert measures.dorsum_bulge(kl.params)[0] > 1.05 * measures.dorsum_bulge(kn.params)[0]
 
 
-def test_accented_vowel_opens_the_jaw_and_lowers_the_tongue():
+def test_accented_vowel_opens_the_jaw_and_lowers_the_tongue_of_free_presets(targets):
     cfg = CoarticulationConfig()
-    stressed = lookahead_plan(timeline("PAU:0.4 AA1:0.4 PAU:0.4"), relative_rate=1.0)
-    plain = lookahead_plan(timeline("PAU:0.4 AA0:0.4 PAU:0.4"), relative_rate=1.0)
+    stressed = lookahead_plan(timeline("PAU:0.4 AA1:0.4 PAU:0.4"), relative_rate=1.0,
+                              targets=targets)
+    plain = lookahead_plan(timeline("PAU:0.4 AA0:0.4 PAU:0.4"), relative_rate=1.0,
+                           targets=targets)
     s, p = gesture(stressed, "AA"), gesture(plain, "AA")
     boost = s.lips[A[26]] - p.lips[A[26]]
     assert boost == pytest.approx(cfg.accent_jaw_boost)
     assert p.tongue[IDX["y0"]] - s.tongue[IDX["y0"]] == pytest.approx(cfg.jaw_tongue_mm * boost)
 
 
-def test_lookahead_and_cohen_massaro_agree_on_slow_isolated_vowels(targets):
-    neutral = np.asarray(ShapeParams.default().as_vector())
+def test_a_speakers_accented_vowel_opens_the_jaw_and_keeps_its_measured_tongue():
+    cfg = CoarticulationConfig()
+    stressed = lookahead_plan(timeline("PAU:0.4 AA1:0.4 PAU:0.4"), relative_rate=1.0)
+    plain = lookahead_plan(timeline("PAU:0.4 AA0:0.4 PAU:0.4"), relative_rate=1.0)
+    s, p = gesture(stressed, "AA"), gesture(plain, "AA")
+    assert s.lips[A[26]] - p.lips[A[26]] == pytest.approx(cfg.accent_jaw_boost)
+    np.testing.assert_array_equal(s.tongue, p.tongue)
+    pose = np.asarray(presets.speaker().params("AA").as_vector())
+    widths = [IDX[f"l{k}"] for k in range(4, 10)]
+    sagittal = [i for i in range(len(pose)) if i not in widths]
+    np.testing.assert_allclose(s.tongue[sagittal], pose[sagittal], atol=1e-9)
+    # the widths carry the volume: within 2 % of the pose's (one volume calibration for all)
+    np.testing.assert_allclose(s.tongue[widths], pose[widths], rtol=0.02)
+
+
+@pytest.mark.parametrize("free", [False, True])
+def test_lookahead_and_cohen_massaro_agree_on_slow_isolated_vowels(targets, free):
+    """Both models reach a long isolated vowel, in the coordinates they blend in: the
+    speaker's pose rows, or the pose/form coordinates of free presets."""
+    from jtongue.coarticulation import default_speaker_targets
+
+    tg = targets if free else default_speaker_targets()
+    coords = to_pose_form if free else tg.rows
+    neutral = np.asarray(tg.neutral)
     for vowel in presets.names():
         tl = timeline(f"PAU:0.6 {vowel}1:1.0 PAU:0.6")
-        la, cm = lookahead_plan(tl), cohen_massaro_plan(tl)
+        la, cm = lookahead_plan(tl, targets=tg), cohen_massaro_plan(tl, targets=tg)
         g = gesture(la, vowel)
-        pf_target = to_pose_form(g.tongue)
-        scale = np.abs(pf_target - to_pose_form(neutral)) + 1e-3
+        pf_target = coords(g.tongue[None])[0]
+        scale = np.abs(pf_target - coords(neutral[None])[0]) + 1e-3
         for plan in (la, cm):
             params, aus = plan.evaluate([gesture(plan, vowel).key_time])
-            assert np.all(np.abs(to_pose_form(params[0]) - pf_target) <= 0.01 * scale + 1e-9)
+            assert np.all(np.abs(coords(params[:1])[0] - pf_target) <= 0.01 * scale + 1e-9)
             np.testing.assert_allclose(aus[0], g.lips, atol=0.01)
         np.testing.assert_allclose(gesture(cm, vowel).tongue, g.tongue)
 

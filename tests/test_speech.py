@@ -157,8 +157,8 @@ def test_textgrid_phone_tier_is_found_by_name(tmp_path):
                            "speaker - phones": [(0.1, 0.2, "P"), (0.2, 0.45, "AA1"),
                                                 (0.45, 0.6, "P")]})
     tl = read_textgrid(path)
-    assert [s.phoneme for s in tl] == ["P", "AA", "P"]
-    assert tl[1].stress == 1 and tl[1].start == pytest.approx(0.2)
+    assert [s.phoneme for s in tl] == [PAUSE, "P", "AA", "P", PAUSE]  # spans xmin..xmax
+    assert tl[2].stress == 1 and tl[2].start == pytest.approx(0.2)
 
 
 def test_textgrid_without_a_phone_tier_names_its_tiers(tmp_path):
@@ -197,7 +197,7 @@ def test_empty_text_is_an_error(text):
 
 def test_word_missing_from_the_dictionary_is_named():
     with pytest.raises(ValueError, match=r"\['xqzzyv'\] are not in the CMU dictionary"):
-        from_text("pop xqzzyv", backend="cmudict")
+        from_text("pop xqzzyv", backend="cmudict", oov="error")
 
 
 def test_missing_espeak_falls_back_or_fails_as_documented(monkeypatch):

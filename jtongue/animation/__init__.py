@@ -15,6 +15,15 @@ from ._animate import (
     interpolate_params as interpolate_params,
     pass1 as pass1,
 )
+from ._audio import (
+    AUDIO_MAX_CHANNELS as AUDIO_MAX_CHANNELS,
+    AUDIO_TOLERANCE_FRACTION as AUDIO_TOLERANCE_FRACTION,
+    AUDIO_TOLERANCE_S as AUDIO_TOLERANCE_S,
+    Recording as Recording,
+    audio_tolerance as audio_tolerance,
+    check_recording as check_recording,
+    read_recording as read_recording,
+)
 from ._frame import AnimationFrame as AnimationFrame
 from ._gltf import TONGUE_RGBA as TONGUE_RGBA, animated_glb as animated_glb
 from ._lipsync import (

@@ -27,6 +27,7 @@ through a temporary name and a rename, so a failure leaves no half-written outpu
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import shutil
 import tempfile
@@ -108,12 +109,14 @@ class Pass1:
     changed: np.ndarray    #: (N,) bool, some parameter changed by more than 1e-9
 
 
-def pass1(params: np.ndarray, palate: Palate, *, margin: float | None = None) -> Pass1:
+def pass1(params: np.ndarray, palate: Palate, *, margin: float | None = None,
+          lateral_margin: float | None = None) -> Pass1:
     """Penetration pass 1 on (N, 23) parameter rows, batched and padded to a bucket size."""
     p = np.atleast_2d(np.asarray(params, dtype=float))
     n = p.shape[0]
     padded = np.concatenate([p, np.repeat(p[-1:], bucket(n, FRAME_BUCKET) - n, axis=0)])
-    res = correct_skeleton(ShapeParams.from_vector(jnp.asarray(padded)), palate, margin=margin)
+    res = correct_skeleton(ShapeParams.from_vector(jnp.asarray(padded)), palate, margin=margin,
+                           lateral_margin=lateral_margin)
     out = np.asarray(res.params.as_vector())[:n]
     # A point left exactly on the virtual boundary by an earlier pass may test as outside by
     # a rounding error; "changed" counts only frames whose parameters really moved.
@@ -136,7 +139,7 @@ class Animation:
     coarticulated : (N, 23) array
         Shape parameters of the coarticulation model at the frame times (before pass 1).
     params : (N, 23) array
-        The same after penetration pass 1 (what is tessellated).
+        The same after penetration pass 1 and the speaker's volume (what is tessellated).
     au_matrix : (N, 13) array
         AU intensities per frame, columns in :data:`jtongue.coarticulation.AUS` order;
         :attr:`aus` is the same per AU.
@@ -149,7 +152,10 @@ class Animation:
     margin : float or None
         Virtual-palate margin of pass 1, mm (``None``: the palate's own).
     rest_volume_mm3 : float or None
-        Volume every frame is given by volume keeping; ``None`` when it is off.
+        Volume every frame is given by volume keeping; ``None`` when it is off
+        (``info["volume_mode"]``: ``"widths"`` for a speaker, ``"V0"`` otherwise).
+    mesher : str
+        ``"marching-cubes"`` or ``"shrinkwrap"``.
     segments : (N,) int array
         Timeline segment sounding at each frame.
     info : dict
@@ -168,6 +174,7 @@ class Animation:
     rest_volume_mm3: float | None
     segments: np.ndarray
     info: dict = field(default_factory=dict)
+    mesher: str = "marching-cubes"
 
     @property
     def n_frames(self) -> int:
@@ -189,9 +196,20 @@ class Animation:
 
     # ------------------------------------------------------------------ skeletons
     def params_at(self, times: Any) -> np.ndarray:
-        """(M, 23) parameters at any ``times`` (s): interpolation, then pass 1."""
+        """(M, 23) parameters at any ``times`` (s): interpolation, pass 1 and the speaker's
+        volume (as :attr:`params`)."""
         raw = interpolate_params(self.tracks, times)
-        return pass1(raw, self.palate, margin=self.margin).params
+        p = pass1(raw, self.palate, margin=self.margin,
+                  lateral_margin=self.info.get("lateral_margin_mm")).params
+        if self.info.get("volume_mode") == "widths":
+            from ..speaker._rows import keep_volume
+
+            p = keep_volume(p, float(self.tracks.info["speaker"]["volume_estimate_mm3"]))[0]
+        if self.info.get("volume_mode") == "widths" or "speaker" in self.tracks.info:
+            from ..speaker._rows import clear_palate
+
+            p = clear_palate(p, self.palate, CONTACT_TOLERANCE_MM)[0]
+        return p
 
     def skeleton_at(self, times: Any) -> np.ndarray:
         """(M, 10, 3) skeleton points (mm) at any ``times`` (s), after pass 1."""
@@ -217,13 +235,16 @@ class Animation:
             raise InputError(f"frame index {k} out of range 0..{self.n_frames - 1}")
         p = self.frame_params(k)
         volume_error = None
-        if self.rest_volume_mm3 is not None:
+        if self.rest_volume_mm3 is not None and self.info.get("volume_mode") != "widths" \
+                and self.mesher == "marching-cubes":
             from ..geometry import solve_volume
 
             res = solve_volume(p, self.rest_volume_mm3, spacing_mm=self.spacing_mm)
             p, mesh, volume_error = res.params, res.mesh, res.relative_error
         else:
-            mesh = tessellate(p, spacing_mm=self.spacing_mm)
+            mesh = self.tessellate(p)
+            if self.rest_volume_mm3 is not None:
+                volume_error = float(mesh.volume / self.rest_volume_mm3 - 1.0)
         mesh = project_into(mesh, self.palate)
         seg = int(self.segments[k])
         return AnimationFrame(
@@ -233,6 +254,12 @@ class Animation:
             pass1_moved=bool(self.pass1.changed[k]),
             projected_vertices=int(mesh.info.get("projected_vertices", 0)),
             volume_error=volume_error)
+
+    def tessellate(self, params: ShapeParams) -> Mesh:
+        """The mesh of one frame's parameters with the animation's mesher."""
+        if self.mesher == "shrinkwrap":
+            return tessellate(params, "shrinkwrap")
+        return tessellate(params, spacing_mm=self.spacing_mm)
 
     def frames(self, *, workers: int = 2, start: int = 0,
                stop: int | None = None) -> Iterator[AnimationFrame]:
@@ -274,23 +301,46 @@ class Animation:
             "spacing_mm": self.spacing_mm,
             "margin_mm": None if self.margin is None else float(self.margin),
             "rest_volume_mm3": self.rest_volume_mm3,
+            "volume_mode": self.info.get("volume_mode"),
+            "mesher": self.mesher,
         }
         return replace(self.tracks, times=self.times.copy(), params=self.params.copy(),
                        au_matrix=self.au_matrix.copy(),
                        fps=float(self.fps), info=info)
 
 
+#: Tessellators of the frames (``--mesher``).
+MESHERS = ("marching-cubes", "shrinkwrap")
+#: Pass-1 margin of a speaker's tracks per mm of its thickness ``rho / V0``: the surface lies
+#: at least one offset beyond every skeleton point, so a skeleton kept one offset inside the
+#: palate has its surface at the palate where the tongue touches it, and pass 2 flattens only
+#: the points in contact (the margin of :meth:`Palate.default`, 1.15 offsets, keeps a contact
+#: target about 1.5 mm short of its place).
+SPEAKER_MARGIN_PER_OFFSET = 1.0
+#: A speaker's frame whose midsagittal section crosses the palate by more than this (mm)
+#: after pass 1 is moved rigidly out of it (:func:`jtongue.speaker._rows.clear_palate`):
+#: contact is a section within this of the palate.
+CONTACT_TOLERANCE_MM = 0.1
+
+
+def _speaker_info(tracks: Tracks) -> dict | None:
+    info = tracks.info.get("speaker")
+    return dict(info) if isinstance(info, Mapping) else None
+
+
 def animate(source: Tracks | Timeline, *, fps: float | None = None, model: str = "lookahead",
             loudness: float = 1.0, palate: Palate | None = None,
             spacing_mm: float = DEFAULT_SPACING_MM, margin: float | None = None,
-            keep_volume: bool = False, rest_volume_mm3: float | None = None) -> Animation:
-    """Per-frame skeletons of an utterance, corrected by penetration pass 1.
+            keep_volume: bool | None = None, rest_volume_mm3: float | None = None,
+            speaker=None, mesher: str = "marching-cubes") -> Animation:
+    """Per-frame skeletons of an utterance, corrected by penetration pass 1, with the
+    speaker's volume.
 
     Parameters
     ----------
     source : Tracks or Timeline
-        Coarticulated tracks, or a timeline (coarticulated here with ``model`` and
-        ``loudness`` at ``fps``).
+        Coarticulated tracks, or a timeline (coarticulated here with ``model``, ``loudness``
+        and ``speaker`` at ``fps``).
     fps : float, optional
         Frames per second (default: the tracks' rate, or 30 for a timeline).  An utterance of
         ``duration`` s has ``round(duration * fps)`` frames, frame ``k`` at ``k / fps``.
@@ -299,57 +349,105 @@ def animate(source: Tracks | Timeline, *, fps: float | None = None, model: str =
     loudness : float
         Loudness for a timeline (1 = normal).
     palate : Palate, optional
-        Default :meth:`Palate.default` (the palate the default tongue targets were made for).
+        Default: the speaker's palate (recorded in the tracks), else :meth:`Palate.default`.
     spacing_mm : float
         Marching-cubes spacing of the frames, mm.
     margin : float, optional
-        Virtual-palate margin of pass 1, mm (default ``palate.margin``).
-    keep_volume : bool
-        Give every frame the volume of frame 0 (or ``rest_volume_mm3``) by choosing its
-        ``V0`` (:func:`jtongue.geometry.solve_volume`); off by default, as in the paper.
+        Virtual-palate margin of pass 1, mm (default: :data:`SPEAKER_MARGIN_PER_OFFSET` times
+        the speaker's thickness for a speaker's tracks, else ``palate.margin``).
+    keep_volume : bool, optional
+        Default (``None``): on for a speaker's tracks, whose volume every frame is given by
+        one factor of its lateral lengths after pass 1 (the widths carry the volume, as in
+        the speaker fit); off for other tracks.  ``True`` for tracks without a speaker: every
+        frame gets the volume of frame 0 (or ``rest_volume_mm3``) by choosing its ``V0``
+        (:func:`jtongue.geometry.solve_volume`).
     rest_volume_mm3 : float, optional
         The volume to keep, mm^3 (implies ``keep_volume``).
+    speaker : Speaker, optional
+        The speaker of a timeline's tongue targets (default: the bundled speaker).
+    mesher : {"marching-cubes", "shrinkwrap"}
+        Tessellator of the frames: marching cubes at ``spacing_mm``, or the paper's adaptive
+        shrink-wrap (:func:`jtongue.tessellate.shrinkwrap`).
 
     Returns
     -------
     Animation
         Tessellate with :meth:`Animation.frames`; write with :func:`export`.
     """
-    palate = Palate.default() if palate is None else palate
-    if not isinstance(palate, Palate):
+    if mesher not in MESHERS:
+        raise InputError(f"unknown mesher {mesher!r}; use one of {', '.join(MESHERS)}")
+    if palate is not None and not isinstance(palate, Palate):
         raise InputError(f"palate must be a jtongue.Palate, got {type(palate).__name__}")
     spacing = check_positive("spacing_mm", spacing_mm)
     if margin is not None:
         margin = check_positive("margin", margin)
     if isinstance(source, Timeline):
         rate = 30.0 if fps is None else check_positive("fps", fps)
-        tracks = coarticulate(source, model=model, fps=rate, loudness=loudness)
+        from ..coarticulation import SpeakerTargets
+
+        targets = None
+        if speaker is not None or palate is not None:
+            targets = SpeakerTargets(speaker, palate=palate)
+        tracks = coarticulate(source, model=model, fps=rate, loudness=loudness,
+                              targets=targets)
     elif isinstance(source, Tracks):
         tracks = source
     else:
         raise InputError(f"animate needs Tracks or a Timeline, got {type(source).__name__}")
+    who = _speaker_info(tracks)
+    if palate is None:
+        if who is not None and who.get("palate") is not None:
+            from ..speaker._speaker import palate_from_dict
+
+            palate = palate_from_dict(who["palate"], "tracks info.speaker.palate")
+        else:
+            palate = Palate.default()
+    lateral_margin = None
+    if margin is None and who is not None:
+        median, lateral = who.get("clearance_mm", (math.inf, math.inf))
+        margin = max(min(SPEAKER_MARGIN_PER_OFFSET * float(who["thickness_mm"]), median), 0.0)
+        lateral_margin = max(min(margin, lateral), 0.0)
     rate = tracks.fps if fps is None else check_positive("fps", fps)
     times = frame_times(tracks.duration, rate)
     same = tracks.times.shape == times.shape and np.allclose(tracks.times, times, atol=1e-12)
     coart = tracks.params.copy() if same else interpolate_params(tracks, times)
     aus = tracks.au_matrix_at(times)
-    corrected = pass1(coart, palate, margin=margin)
+    corrected = pass1(coart, palate, margin=margin, lateral_margin=lateral_margin)
+    params = corrected.params
     rest = None
-    if keep_volume or rest_volume_mm3 is not None:
+    volume_mode = None
+    if keep_volume is None:
+        keep_volume = who is not None
+    if who is not None and keep_volume and rest_volume_mm3 is None:
+        from ..speaker._rows import keep_volume as keep_rows_volume
+
+        params = keep_rows_volume(params, float(who["volume_estimate_mm3"]))[0]
+        rest, volume_mode = float(who["volume_mm3"]), "widths"
+    elif keep_volume or rest_volume_mm3 is not None:
         if rest_volume_mm3 is None:
-            p0 = ShapeParams.from_vector(jnp.asarray(corrected.params[0]))
+            p0 = ShapeParams.from_vector(jnp.asarray(params[0]))
             rest = tessellate(p0, spacing_mm=spacing).volume
         else:
             rest = check_positive("rest_volume_mm3", rest_volume_mm3)
+        volume_mode = "V0"
+    if who is not None:
+        from ..speaker._rows import clear_palate
+
+        params, shift, _ = clear_palate(params, palate, CONTACT_TOLERANCE_MM)
+        cleared = [int(k) for k in np.flatnonzero(np.any(np.abs(shift) > 0, axis=1))]
+    else:
+        cleared = []
     ends = np.array([s.end for s in tracks.timeline])
     segments = np.minimum(np.searchsorted(ends, times, side="right"), len(ends) - 1)
     info = {"resampled": not same,
             "pass1_moved_frames": int(corrected.changed.sum()),
-            "pass1_failed_frames": int((~corrected.ok).sum())}
-    return Animation(tracks=tracks, times=times, coarticulated=coart, params=corrected.params,
+            "pass1_failed_frames": int((~corrected.ok).sum()),
+            "volume_mode": volume_mode, "lateral_margin_mm": lateral_margin,
+            "cleared_frames": cleared}
+    return Animation(tracks=tracks, times=times, coarticulated=coart, params=params,
                      au_matrix=aus, pass1=corrected, palate=palate, fps=float(rate),
                      spacing_mm=spacing, margin=margin, rest_volume_mm3=rest,
-                     segments=segments, info=info)
+                     segments=segments, info=info, mesher=mesher)
 
 
 # ---------------------------------------------------------------------- outputs

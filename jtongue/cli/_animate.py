@@ -7,7 +7,14 @@ from pathlib import Path
 
 from .._errors import InputError
 from ._mesh import add_palate_option
-from ._speech import _positive, add_utterance_options, palate_targets, read_utterance
+from ._speech import (
+    _positive,
+    add_speaker_option,
+    add_utterance_options,
+    constriction_notes,
+    read_utterance,
+    speech_targets,
+)
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -20,7 +27,13 @@ def _size(text: str) -> tuple[int, int]:
 
 def cmd_animate(args: argparse.Namespace) -> int:
     """Build the tracks, animate them and write every requested output."""
-    from ..animation import VIDEO_SUFFIXES, check_output, check_size
+    from ..animation import (
+        VIDEO_SUFFIXES,
+        check_output,
+        check_recording,
+        check_size,
+        read_recording,
+    )
     from ..animation._animate import _mesh_target
 
     video = None if args.no_video else args.out
@@ -39,7 +52,10 @@ def cmd_animate(args: argparse.Namespace) -> int:
         raise InputError("nothing to write: --no-video needs --meshes, --tracks, --rhubarb, "
                          "--visemes or --wav")
 
-    targets = palate_targets(args.palate)  # a bad palate file fails before any work
+    # The recording is read now so a missing or broken file fails before any work; its length
+    # is checked once the tracks are known.
+    recording = read_recording(args.audio) if args.audio is not None else None
+    targets = speech_targets(args)  # a bad speaker or palate file fails before any work
     palate = None if targets is None else targets.palate
     from ..animation import animate, export
     from ..coarticulation import Tracks, coarticulate
@@ -57,20 +73,36 @@ def cmd_animate(args: argparse.Namespace) -> int:
     if args.wav and audio is None:
         raise InputError("--wav needs --text with espeak-ng installed (apt-get install "
                          "espeak-ng); the dictionary fallback has no audio")
-    wav = utterance.wav_bytes() if audio is not None and not args.no_audio else None
+    if recording is not None:
+        # The animation lasts as long as its tracks (Animation.duration), so the check needs
+        # no frames yet.
+        check_recording(recording, tracks.duration)
     anim = animate(tracks, fps=args.fps, spacing_mm=args.spacing, keep_volume=args.keep_volume,
-                   palate=palate)
+                   palate=palate, mesher=args.mesher)
+    if args.no_audio:
+        wav = None
+    elif recording is not None:  # the speaker's own recording wins over espeak-ng's speech
+        # fitted to the video's n_frames / fps, so the sound ends with the last frame
+        length = anim.n_frames / anim.fps
+        wav = recording.fitted(length)
+        if video is not None and abs(recording.duration - length) >= 0.0005:
+            change = "padded with silence" if recording.duration < length else "trimmed"
+            notes.append(f"{args.audio} ({recording.duration:.3f} s) {change} to the video's "
+                         f"{length:.3f} s")
+    else:
+        wav = utterance.wav_bytes() if audio is not None else None
+    sound = args.audio or args.wav  # the sound the mouth cues were made for
     result = export(anim, video=video, meshes=args.meshes, mesh_format=args.mesh_format,
                     tracks=args.tracks, rhubarb=args.rhubarb, visemes=args.visemes,
                     audio_wav=wav, size=size, title=args.text,
-                    sound_file=str(Path(args.wav).resolve()) if args.wav else "",
+                    sound_file=str(Path(sound).resolve()) if sound else "",
                     extended_shapes=args.extended_shapes, workers=args.workers,
                     progress=not args.no_progress)
     written = [str(p) for p in result.paths.values()]
     if args.wav:
         utterance.write_wav(args.wav)
         written.append(args.wav)
-    for note in notes:
+    for note in notes + constriction_notes(tracks):
         print(f"note: {note}")
     if video is not None and utterance is not None and wav is None and not args.no_audio:
         print("note: no audio track (espeak-ng not found; install it for speech)")
@@ -101,7 +133,9 @@ def register(sub) -> None:
     src.add_argument("--from-tracks", metavar="FILE.json",
                      help="tracks written by 'jtongue speech' or --tracks")
     p.add_argument("--out", metavar="VIDEO", help="video file: .mp4, .mkv or .mov")
-    add_palate_option(p, "for the contacts, penetration avoidance and the video")
+    add_palate_option(p, "for the contacts, penetration avoidance and the video",
+                      "the speaker's palate")
+    add_speaker_option(p)
     p.add_argument("--meshes", metavar="DIR|FILE.glb",
                    help="per-frame meshes: a folder (frame_NNNN.obj, ...) or one animated .glb")
     p.add_argument("--mesh-format", default="obj", choices=["obj", "ply", "stl", "glb"],
@@ -115,14 +149,28 @@ def register(sub) -> None:
     p.add_argument("--visemes", metavar="FILE.json",
                    help="Oculus 15-viseme weights per frame: .json or .csv")
     p.add_argument("--wav", metavar="FILE.wav", help="also write espeak-ng's audio")
+    p.add_argument("--audio", metavar="RECORDING.wav",
+                   help="mux this recording (PCM or float WAV) into the video instead of "
+                        "espeak-ng's speech; the timing (--phonemes, --textgrid or "
+                        "--from-tracks) must be made from this same recording. Its length must "
+                        "match the animation's within max(0.1 s, 2 %%); its tail is then padded "
+                        "with silence or trimmed to the video's length")
+    p.add_argument("--mesher", default="marching-cubes", choices=["marching-cubes", "shrinkwrap"],
+                   help="tessellator of the frame meshes: marching cubes on a grid of --spacing, "
+                        "or the paper's adaptive shrink-wrap (default marching-cubes)")
     p.add_argument("--spacing", type=_positive("--spacing"), default=1.5,
                    help="marching-cubes spacing of the frame meshes, mm (default 1.5)")
-    p.add_argument("--keep-volume", action="store_true",
-                   help="give every frame the volume of the first (chooses V0 per frame)")
+    vol = p.add_mutually_exclusive_group()
+    vol.add_argument("--keep-volume", dest="keep_volume", action="store_true", default=None,
+                     help="keep the volume (the default for a speaker's tracks, by the "
+                          "widths; for tracks of free presets: the first frame's, by V0)")
+    vol.add_argument("--no-keep-volume", dest="keep_volume", action="store_false",
+                     help="leave every frame's volume as the coarticulation made it")
     p.add_argument("--size", type=_size, default=(960, 540),
                    help="video size WIDTHxHEIGHT in pixels, even numbers (default 960x540)")
     p.add_argument("--workers", type=int, default=2, help="tessellation threads (default 2)")
     p.add_argument("--no-video", action="store_true", help="write only the other outputs")
-    p.add_argument("--no-audio", action="store_true", help="do not mux speech into the video")
+    p.add_argument("--no-audio", action="store_true",
+                   help="do not mux speech (espeak-ng's or --audio) into the video")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_animate)

@@ -18,12 +18,13 @@ def _load_params(path: str | None):
     return ShapeParams.from_json(Path(path))
 
 
-def add_palate_option(p: argparse.ArgumentParser, what: str) -> None:
+def add_palate_option(p: argparse.ArgumentParser, what: str,
+                      default: str = "the default palate") -> None:
     """The ``--palate PALATE.csv`` option: a speaker's own palate instead of the default."""
     p.add_argument("--palate", metavar="PALATE.csv",
                    help="the speaker's own palate, a traced midsagittal outline (CSV with "
-                        f"x_mm,y_mm and optionally landmark columns), {what} (default: the "
-                        "default palate)")
+                        f"x_mm,y_mm and optionally landmark columns), {what} (default: "
+                        f"{default})")
 
 
 def load_palate(path: str | None):

@@ -55,13 +55,30 @@ def read_utterance(args: argparse.Namespace):
     return timeline, None, [], str(path)
 
 
-def palate_targets(path: str | None):
-    """Tongue targets for the palate of ``--palate`` (None: the cached default targets)."""
-    if path is None:
+def speech_targets(args: argparse.Namespace):
+    """Tongue targets of ``--speaker`` (default: the bundled speaker) with the palate of
+    ``--palate`` (default: the speaker's); ``None`` for the cached default targets.  A bad
+    file fails here, before any work."""
+    speaker_path = getattr(args, "speaker", None)
+    if speaker_path is None and args.palate is None:
         return None
-    from ..coarticulation import TongueTargets
+    from ..coarticulation import SpeakerTargets
 
-    return TongueTargets(palate=load_palate(path))
+    speaker = None
+    if speaker_path is not None:
+        from ..speaker import Speaker
+
+        if not Path(speaker_path).is_file():
+            raise InputError(f"speaker file {speaker_path} does not exist")
+        speaker = Speaker.load(speaker_path)
+    palate = None if args.palate is None else load_palate(args.palate)
+    return SpeakerTargets(speaker, palate=palate)
+
+
+def add_speaker_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--speaker", metavar="SPEAKER.json",
+                   help="the speaker whose poses and constrictions are the tongue targets "
+                        "('jtongue speaker fit' writes one; default: the bundled speaker)")
 
 
 def cmd_speech(args: argparse.Namespace) -> int:
@@ -69,7 +86,7 @@ def cmd_speech(args: argparse.Namespace) -> int:
     _check_output(args.out, TRACK_SUFFIXES, "tracks")
     _check_output(args.wav, (".wav",), "audio")
     _check_output(args.timeline_out, (".tsv",), "timeline")
-    targets = palate_targets(args.palate)  # a bad palate file fails before any work
+    targets = speech_targets(args)  # a bad speaker or palate file fails before any work
     timeline, utterance, notes, source = read_utterance(args)
     if args.wav and (utterance is None or utterance.audio is None):
         raise InputError("--wav needs --text with espeak-ng installed (apt-get install "
@@ -89,12 +106,19 @@ def cmd_speech(args: argparse.Namespace) -> int:
 
         write_text_atomic(args.timeline_out, timeline.to_tsv())
         written.append(args.timeline_out)
-    for note in notes:
+    for note in notes + constriction_notes(tracks):
         print(f"note: {note}")
     print(f"{source}: {len([s for s in timeline if not s.is_pause])} phonemes, "
           f"{timeline.duration:.3f} s, model {tracks.model}, {tracks.n_frames} frames at "
           f"{tracks.fps:g} fps, {len(tracks.keyframes)} key-frames; wrote {', '.join(written)}")
     return 0
+
+
+def constriction_notes(tracks) -> list[str]:
+    """One note per consonant whose constriction in context missed (its context-free
+    constriction was used)."""
+    return [f"constriction in context missed, the rest pose's used: {m}"
+            for m in tracks.info.get("constriction_fallbacks", [])]
 
 
 def add_utterance_options(p: argparse.ArgumentParser):
@@ -132,7 +156,8 @@ def register(sub) -> None:
                     "and per frame, from text (espeak-ng, or the CMU dictionary fallback), a "
                     "phoneme table/.pho file or a Praat TextGrid.")
     add_utterance_options(p)
-    add_palate_option(p, "the consonants' contact geometry")
+    add_palate_option(p, "the consonants' contact geometry", "the speaker's palate")
+    add_speaker_option(p)
     p.add_argument("--out", required=True, help="tracks file: .json (key-frames + frames) or "
                    ".csv (frames)")
     p.add_argument("--wav", metavar="FILE.wav", help="also write espeak-ng's audio")

@@ -16,6 +16,7 @@ from . import _measures as measures  # noqa: F401 - a public module of measures
 from ._config import CoarticulationConfig as CoarticulationConfig, ContactSite as ContactSite
 from ._gestures import (
     Gesture as Gesture,
+    apply_geometric_constraints as apply_geometric_constraints,
     apply_lookahead_rules as apply_lookahead_rules,
     apply_popcorn as apply_popcorn,
     apply_prosody as apply_prosody,
@@ -64,6 +65,10 @@ from ._pose import (
     from_pose_form as from_pose_form,
     to_pose_form as to_pose_form,
     with_chain_points as with_chain_points,
+)
+from ._speaker_targets import (
+    SpeakerTargets as SpeakerTargets,
+    default_speaker_targets as default_speaker_targets,
 )
 from ._tongue import (
     ANCHOR_VOWELS as ANCHOR_VOWELS,

@@ -94,6 +94,28 @@ class CoarticulationConfig:
         of its opening AUs (:attr:`opening_aus`).
     opening_aus :
         AUs that open the mouth (lips part, jaw drop, mouth stretch, lower-lip depressor).
+    tip_closure_jaw_scale :
+        Geometric constraint: a vowel between two closures or fricative constrictions of the
+        tongue tip and blade (T D N TH DH S Z SH ZH CH JH) keeps this fraction of its jaw AUs
+        (26 jaw drop, 27 mouth stretch), since the jaw must stay high enough for the tip to
+        reach the teeth or the ridge again ("tot").  The jaw is highest for coronals of all
+        consonants (Lee, Beckman & Jackson 1994), hence the stronger of the two tongue
+        reductions; the value is a proposal.
+    body_closure_jaw_scale :
+        The same for a vowel between two tongue-body (velar) closures K G NG ("kick").  Weaker:
+        the jaw is lowest for velars among the stops, the dorsum being the articulator nearest
+        the jaw's hinge (Jun, Lee, Beckman & de Jong 1991; Tabain 2009); the value is a
+        proposal.
+    mixed_closure_weight :
+        A vowel between closures of two different articulators (lips, tip, body: "took",
+        "pot") scales its jaw AUs by ``1 - w (1 - s)``, with ``s`` the weaker of the two
+        articulators' own scales (the lips': :attr:`popcorn_scale`); 0 turns it off
+        (proposal).
+    labiodental_rounding_scale :
+        A lip target that holds the labiodental contact (AU 28, the lower lip drawn in under
+        the upper teeth, as for F V) keeps this fraction of its protrusion (AU 18 lip pucker,
+        AU 22 funneler): lips cannot be pushed forward and drawn in at once, and the contact
+        is the part that may not yield (proposal).
 
     Tongue (look-ahead)
     -------------------
@@ -117,6 +139,11 @@ class CoarticulationConfig:
         proposal.  At 30 ms a vowel of
         normal duration (90-150 ms at the reference rate) covers 95-99 % of the way, at double
         rate (45-75 ms) 78-92 %.  The form (lengths, turning angles) is always reached.
+        Speaker targets (:class:`~jtongue.coarticulation.SpeakerTargets`): a vowel of duration
+        ``T`` at relative rate ``r > 1`` covers ``L(T) / L(r T)`` of the way in its placement
+        (tip and orientation), ``L(T) = 1 - exp(-T / tau)``: Lindblom's law relative to the
+        same vowel at the reference rate, where it is the speaker's pose; at ``tau`` = 30 ms a
+        vowel of 60-150 ms at the reference rate covers 73-92 % at double rate (proposal).
 
     Speech rate and prosody
     -----------------------
@@ -191,6 +218,10 @@ class CoarticulationConfig:
         23: 0.12, 24: 0.12, 25: 0.12, 26: 0.22, 27: 0.22, 28: 0.15}))
     popcorn_scale: float = 0.7
     opening_aus: tuple[int, ...] = (16, 25, 26, 27)
+    tip_closure_jaw_scale: float = 0.8
+    body_closure_jaw_scale: float = 0.9
+    mixed_closure_weight: float = 0.5
+    labiodental_rounding_scale: float = 0.5
     tongue_lead_s: float = 0.15
     tongue_group_s: Mapping[str, float] = field(default_factory=lambda: _frozen({
         "position": 0.10, "orientation": 0.12, "anterior": 0.07, "middle": 0.10,
@@ -258,6 +289,9 @@ class CoarticulationConfig:
                              f"got {self.tongue_point_s!r}")
         for i, v in enumerate(self.tongue_point_s):
             _check(f"tongue_point_s[{i}]", v, lo=0.0, strict=True)
+        for name in ("tip_closure_jaw_scale", "body_closure_jaw_scale", "mixed_closure_weight",
+                     "labiodental_rounding_scale"):
+            _check(name, getattr(self, name), lo=0.0, hi=1.0)
         if self.slow_rate >= self.fast_rate:
             raise InputError("CoarticulationConfig.slow_rate must be below fast_rate")
 

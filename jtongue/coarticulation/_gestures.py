@@ -8,8 +8,9 @@ hold interval around it (``hold_fraction`` of its duration) and targets:
 * tongue -- a flat :class:`~jtongue.ShapeParams` vector or ``None``.
 
 :func:`apply_lookahead_rules` implements the forward and backward rules (paper §7.1-7.2);
-:func:`apply_prosody` the rate, accent and loudness effects (§6); :func:`apply_popcorn` the
-geometric constraint (§7.1).  Both models share :func:`raw_targets` and :func:`apply_prosody`.
+:func:`apply_prosody` the rate, accent and loudness effects (§6);
+:func:`apply_geometric_constraints` the geometric constraints (§7.1).  Both models share
+:func:`raw_targets` and :func:`apply_prosody`.
 """
 
 from __future__ import annotations
@@ -212,12 +213,14 @@ def apply_lookahead_rules(gestures: list[Gesture], targets: TongueTargets, *,
 
 
 def apply_prosody(gestures: list[Gesture], *, relative_rate: float, loudness: float,
-                  config: CoarticulationConfig) -> None:
+                  config: CoarticulationConfig, jaw_moves_tongue: bool = True) -> None:
     """Rate cluster, accent and loudness effects (in place).
 
     * /ɑ/'s mouth stretch (AU 27) belongs to the slow (or loud) cluster only.
     * Accented vowels (primary stress) open the jaw by ``accent_jaw_boost`` (AU 26); the jaw
-      carries the tongue, whose attachment drops by ``jaw_tongue_mm`` per unit of that boost.
+      carries the tongue, whose attachment drops by ``jaw_tongue_mm`` per unit of that boost
+      (unless ``jaw_moves_tongue`` is False: a speaker's vowel poses are measured with their
+      own jaw, so the speaker targets keep them).
     * Loudness ``L`` scales AU 26 on vowels by ``L**loudness_jaw_exponent`` and the median
       turning angles a2, a3 of every tongue target by ``L**loudness_curvature_exponent``.
     """
@@ -235,7 +238,7 @@ def apply_prosody(gestures: list[Gesture], *, relative_rate: float, loudness: fl
                 lips[c26] = min(1.0, lips[c26] + config.accent_jaw_boost)
             boost = lips[c26] - before
             lips[c26] = min(1.0, lips[c26] * jaw_gain)
-            if g.tongue is not None and boost > 0:
+            if g.tongue is not None and boost > 0 and jaw_moves_tongue:
                 t = g.tongue.copy()
                 t[IDX["y0"]] -= config.jaw_tongue_mm * boost
                 g.tongue = t
@@ -247,9 +250,49 @@ def apply_prosody(gestures: list[Gesture], *, relative_rate: float, loudness: fl
             g.tongue = from_pose_form(t)
 
 
+# ---------------------------------------------------------------------- geometric constraints
+#: FACS AUs that lower the jaw: AU 26 jaw drop, AU 27 mouth stretch.
+JAW_AUS: tuple[int, ...] = (26, 27)
+
+#: FACS AUs that push the lips forward: AU 18 lip pucker, AU 22 lip funneler.
+PROTRUSION_AUS: tuple[int, ...] = (18, 22)
+
+#: FACS AU of the labiodental contact (F V): AU 28 lip suck, the lower lip drawn in under the
+#: upper teeth.
+CONTACT_AU = 28
+
+_TIP_PLACES = frozenset({"dental", "alveolar", "postalveolar"})
+# Manners that close an articulator or narrow it to a fricative channel; the approximants and
+# /l/ leave it open (and /l/ wants a low jaw for its lateral channels).
+_CONSTRICTING = frozenset({"stop", "nasal", "fricative", "affricate"})
+
+
+def _closing_articulator(phoneme: str) -> str | None:
+    """The articulator a consonant closes, or narrows to a fricative channel, with.
+
+    ``"lips"``: the bilabial closures P B M.  ``"tip"``: the tongue tip and blade, T D N, TH DH,
+    S Z, SH ZH, CH JH.  ``"body"``: the tongue body, K G NG.  ``None`` for everything else
+    (vowels, pauses, F V, L R Y W, HH).
+    """
+    info = INVENTORY.get(phoneme)
+    if info is None or info.kind != "consonant":
+        return None
+    if phoneme in CLOSURES:
+        return "lips"
+    if info.manner not in _CONSTRICTING:
+        return None
+    if info.place in _TIP_PLACES:
+        return "tip"
+    return "body" if info.place == "velar" else None
+
+
 def apply_popcorn(gestures: list[Gesture], timeline: Timeline,
                   config: CoarticulationConfig) -> None:
-    """Geometric constraint: a vowel between two bilabial closures is less open (in place)."""
+    """Bilabial rule: a vowel between two bilabial closures keeps ``config.popcorn_scale`` of
+    its opening AUs (``config.opening_aus``), in place.
+
+    The paper's own example (§7.1): the /ɑ/ of "popcorn" is less open between its two /p/s.
+    """
     cols = [AU_INDEX[a] for a in config.opening_aus]
     closures = {i for i, s in enumerate(timeline) if s.phoneme in CLOSURES}
     for g in gestures:
@@ -257,3 +300,84 @@ def apply_popcorn(gestures: list[Gesture], timeline: Timeline,
             lips = g.lips.copy()
             lips[cols] *= config.popcorn_scale
             g.lips = lips
+
+
+def apply_tongue_closures(gestures: list[Gesture], timeline: Timeline,
+                          config: CoarticulationConfig) -> None:
+    """Tongue rule: a vowel between two tongue closures keeps less jaw drop (in place).
+
+    Only the jaw AUs (:data:`JAW_AUS`) are scaled: the lips are free to part, but the jaw
+    carries the tongue, which must reach its closure again at the vowel's end.
+
+    * Both neighbours tongue tip/blade: ``config.tip_closure_jaw_scale`` ("tot", "sauce").
+    * Both tongue body: ``config.body_closure_jaw_scale`` ("kick").
+    * Two different articulators among lips, tip and body ("took", "pot"): a weaker
+      ``1 - config.mixed_closure_weight * (1 - s)``, ``s`` the larger (weaker) of the two
+      articulators' scales, the lips' being ``config.popcorn_scale``.
+    * Two bilabials: the bilabial rule (:func:`apply_popcorn`) only.
+    """
+    jaw = [AU_INDEX[a] for a in JAW_AUS]
+    own = {"lips": config.popcorn_scale, "tip": config.tip_closure_jaw_scale,
+           "body": config.body_closure_jaw_scale}
+    arts = [_closing_articulator(s.phoneme) for s in timeline]
+    for g in gestures:
+        if not g.is_vowel or not 0 < g.segment < len(arts) - 1:
+            continue
+        a, b = arts[g.segment - 1], arts[g.segment + 1]
+        if a is None or b is None or a == b == "lips":
+            continue
+        scale = own[a] if a == b else 1.0 - config.mixed_closure_weight * (
+            1.0 - max(own[a], own[b]))
+        lips = g.lips.copy()
+        lips[jaw] *= scale
+        g.lips = lips
+
+
+def apply_labiodental_rounding(gestures: list[Gesture], config: CoarticulationConfig) -> None:
+    """Labiodental rule: a lip target holding AU 28 keeps ``config.labiodental_rounding_scale``
+    of its protrusion (:data:`PROTRUSION_AUS`), in place.
+
+    AU 28 draws the lower lip in under the upper teeth (the F V contact); AU 18 and 22 push the
+    lips forward.  The contact wins, as the F V lip class already decides for their own
+    targets, which carry no protrusion.  The two meet in one target when a lip table lets F V
+    take rounding from a neighbouring rounded vowel, and when fast speech reduces an unstressed
+    rounded vowel towards the F V that follows it (it then takes part of the AU 28).
+    """
+    c28 = AU_INDEX[CONTACT_AU]
+    cols = [AU_INDEX[a] for a in PROTRUSION_AUS]
+    for g in gestures:
+        if g.lips[c28] > 0 and np.any(g.lips[cols] > 0):
+            lips = g.lips.copy()
+            lips[cols] *= config.labiodental_rounding_scale
+            g.lips = lips
+
+
+def apply_geometric_constraints(gestures: list[Gesture], timeline: Timeline,
+                                config: CoarticulationConfig) -> None:
+    """Every geometric constraint of the look-ahead model on the gestures' lip AUs (in place).
+
+    The paper (§7.1) states the principle -- "the intensity of an action is rescaled to take
+    into account the geometric relation between successive segments" -- and one example, the
+    "popcorn" /ɑ/.  The rules, each with its factor (a value of 1, or a weight of 0, turns it
+    off; every number is a proposal):
+
+    1. Bilabial (:func:`apply_popcorn`): a vowel between two P B M keeps ``popcorn_scale`` of
+       its opening AUs.  Source: the paper's example.
+    2. Tongue (:func:`apply_tongue_closures`): a vowel between two tongue-tip/blade closures or
+       fricative constrictions keeps ``tip_closure_jaw_scale`` of its jaw AUs, between two
+       velar closures ``body_closure_jaw_scale``, between closures of two different
+       articulators a reduction weakened by ``mixed_closure_weight``.  Source: the paper's
+       principle applied to the tongue, which the jaw carries; the ordering tip > body from jaw
+       heights measured during consonants (coronals highest, velars lowest of the stops: Lee,
+       Beckman & Jackson 1994; Jun, Lee, Beckman & de Jong 1991; Tabain 2009).  /l/ is left
+       out: its lateral channels want a low jaw (Mooshammer et al. 2003).
+    3. Labiodental (:func:`apply_labiodental_rounding`): a target holding the F V contact
+       (AU 28) keeps ``labiodental_rounding_scale`` of its protrusion (AU 18, 22).  Source:
+       the two actions move the lower lip in opposite directions (FACS definitions).
+
+    Lip rounding across consonant clusters ("strew") is not a constraint here: the look-ahead
+    rule (:func:`apply_lookahead_rules`) already spreads it.  Tongue targets are not touched.
+    """
+    apply_popcorn(gestures, timeline, config)
+    apply_tongue_closures(gestures, timeline, config)
+    apply_labiodental_rounding(gestures, config)

@@ -56,15 +56,15 @@ from ..speech import Timeline
 from ._config import CoarticulationConfig
 from ._gestures import (
     Gesture,
+    apply_geometric_constraints,
     apply_lookahead_rules,
-    apply_popcorn,
     apply_prosody,
     make_gestures,
     raw_targets,
 )
 from ._lips import AUS
 from ._pose import chain_points, closest_placement, from_pose_form, to_pose_form, with_chain_points
-from ._tongue import IDX, POSE_GROUPS, TONGUE_GROUPS, TongueTargets, default_targets
+from ._tongue import IDX, POSE_GROUPS, TONGUE_GROUPS, TongueTargets
 
 MODELS = ("lookahead", "cohen-massaro")
 
@@ -153,27 +153,48 @@ def _prepare(timeline: Timeline, *, targets: TongueTargets, config: Coarticulati
     raw_targets(gestures, targets)
     if lookahead:
         apply_lookahead_rules(gestures, targets, relative_rate=rel, config=config)
-    apply_prosody(gestures, relative_rate=rel, loudness=loudness, config=config)
+    apply_prosody(gestures, relative_rate=rel, loudness=loudness, config=config,
+                  jaw_moves_tongue=getattr(targets, "kind", "") != "speaker")
     if lookahead:
-        apply_popcorn(gestures, timeline, config)
+        apply_geometric_constraints(gestures, timeline, config)
     return gestures, rel
 
 
 # ---------------------------------------------------------------------- look-ahead
 def _lip_ramps(gestures: list[Gesture], config: CoarticulationConfig):
+    """Lip ramps with the temporal constraints both ways (see the module notes).
+
+    Contraction (the AU rises) is anticipated: the ramp ends where the new target's hold
+    begins and starts its contraction time before, in the previous segment if need be.
+    Relaxation (the AU falls) carries over: it starts where the previous target's hold ends
+    (its value is held to the end of its hold) and lasts the relaxation time, ending by the
+    new hold's start when there is time and later, into the new segment, when there is not.
+    Into a closure (P B M) every ramp ends by the start of its hold (closures are never
+    undershot); after a closure no ramp starts before its hold ends.
+    """
     n, c = len(gestures), len(AUS)
     contraction = np.array([config.au_contraction_s[a] for a in AUS])
     relaxation = np.array([config.au_relaxation_s[a] for a in AUS])
     keys = np.stack([g.lips for g in gestures])
     prev = np.vstack([np.zeros((1, c)), keys[:-1]])
     delta = keys - prev
-    tau = np.where(delta > 0, contraction[None], relaxation[None])
-    end = np.array([g.hold[0] for g in gestures])[:, None] * np.ones((1, c))
-    start = end - tau
+    rising = delta > 0
+    hold_start = np.array([g.hold[0] for g in gestures])[:, None] * np.ones((1, c))
+    prev_end = np.array([-np.inf] + [g.hold[1] for g in gestures[:-1]])[:, None] * np.ones((1, c))
+    # contraction: ends at the hold; relaxation: starts at the previous hold's end, ends by the
+    # hold when there is time, else the relaxation time later
+    start_c = hold_start - contraction[None]
+    start_r = np.maximum(hold_start - relaxation[None], prev_end)
+    start = np.where(rising, start_c, start_r)
+    end = np.where(rising, hold_start, start_r + relaxation[None])
     early = []
     for k in range(1, n):
+        if gestures[k].closure:  # every ramp into a closure has ended when its hold begins
+            end[k] = np.minimum(end[k], hold_start[k])
+            start[k] = np.minimum(start[k], end[k] - 1e-4)
         if gestures[k - 1].closure:  # the release waits for the end of the closure
             start[k] = np.maximum(start[k], gestures[k - 1].hold[1])
+            end[k] = np.maximum(end[k], start[k] + 1e-4)
         for col in np.nonzero((np.abs(delta[k]) > 1e-9) & (start[k] < gestures[k].start))[0]:
             early.append((k, AUS[col]))
     duration = np.maximum(end - start, 1e-4)
@@ -203,9 +224,8 @@ def _tongue_ramps(gestures: list[Gesture], targets: TongueTargets,
             if run_start is None:
                 run_start = g.start
             continue
-        onset = g.hold[0] - config.tongue_lead_s
-        if run_start is not None:
-            onset = min(onset, run_start)  # /be/: the gesture starts with the free segment
+        # /be/: after a run of segments without a target the gesture starts with the run
+        onset = g.hold[0] - config.tongue_lead_s if run_start is None else run_start
         window_start = max(onset, hold_end_prev)
         available = max(g.hold[0] - window_start, 1e-4)
         # Lindblom-style undershoot: the pose covers 1 - exp(-T/tau) of the way, the form
@@ -237,6 +257,61 @@ def _tongue_ramps(gestures: list[Gesture], targets: TongueTargets,
     return Ramps(v0, as_array(deltas), as_array(starts), np.maximum(as_array(durations), 1e-4))
 
 
+def _reach(duration: float, relative_rate: float, config: CoarticulationConfig) -> float:
+    """Fraction of the way a speaker's vowel covers in its placement (see the module notes):
+    Lindblom's law ``L(T) = 1 - exp(-T / tau)`` of its duration ``T`` relative to the same
+    vowel at the reference rate, ``L(T) / L(T r)`` for a relative rate ``r > 1``; 1 at the
+    reference rate and slower, where the speaker's poses were measured."""
+    if relative_rate <= 1.0:
+        return 1.0
+    tau = config.tongue_undershoot_tau_s
+    t = max(duration, 1e-4)
+    return (1.0 - math.exp(-t / tau)) / (1.0 - math.exp(-t * relative_rate / tau))
+
+
+#: Pose-row channels (x0 y0 a1 a2 a3 s1 s2 s3 w) by the median point whose timing they follow:
+#: the tip (0), and each segment's angle and stretch its own point (1..3); the widths the root.
+_POSE_POINT = np.array([0, 0, 1, 2, 3, 1, 2, 3, 3])
+#: The channels of the tongue's placement (tip and orientation), the part a short vowel
+#: undershoots; the form (bends, stretches, widths) is always reached.
+_POSE_PLACEMENT = np.array([True, True, True, False, False, False, False, False, False])
+
+
+def _pose_ramps(gestures: list[Gesture], targets, config: CoarticulationConfig,
+                relative_rate: float = 1.0) -> Ramps:
+    """Tongue ramps of a speaker's targets in pose rows (see the module notes)."""
+    channel_time = np.asarray(config.tongue_point_s, dtype=float)[_POSE_POINT]
+    reached = targets.neutral_row.copy()
+    hold_end_prev = -math.inf
+    run_start: float | None = None
+    deltas, starts, durations = [], [], []
+    for g in gestures:
+        if g.tongue is None:
+            if run_start is None:
+                run_start = g.start
+            continue
+        onset = g.hold[0] - config.tongue_lead_s if run_start is None else run_start
+        window_start = max(onset, hold_end_prev)
+        available = max(g.hold[0] - window_start, 1e-4)
+        target = targets.rows(g.tongue)[0]
+        q = 1.0
+        if g.is_vowel:
+            q = _reach(g.end - g.start, relative_rate, config)
+        effective = np.where(_POSE_PLACEMENT, reached + q * (target - reached), target)
+        starts.append(np.full(channel_time.size, window_start))
+        durations.append(channel_time * min(1.0, available / channel_time.max()))
+        deltas.append(effective - reached)
+        reached = effective
+        hold_end_prev = g.hold[1]
+        run_start = None
+
+    def as_array(rows: list[np.ndarray]) -> np.ndarray:
+        return np.stack(rows) if rows else np.zeros((0, channel_time.size))
+
+    return Ramps(targets.neutral_row.copy(), as_array(deltas), as_array(starts),
+                 np.maximum(as_array(durations), 1e-4))
+
+
 def _tongue_params(channels: np.ndarray) -> np.ndarray:
     """Shape parameters (N, 23) from the tongue ramp channels (N, 31)."""
     n = len(FIELDS)
@@ -254,9 +329,16 @@ def lookahead_plan(timeline: Timeline, *, targets: TongueTargets | None = None,
                              relative_rate=relative_rate, loudness=loudness,
                              frame_times=frame_times, lookahead=True)
     lips, early = _lip_ramps(gestures, config)
-    tongue = _tongue_ramps(gestures, targets, config)
-    plan = Plan("lookahead", timeline, gestures, rel, loudness, config,
-                _evaluate=lambda t: (_tongue_params(tongue(t)), lips(t)))
+    if getattr(targets, "kind", "") == "speaker":
+        poses = _pose_ramps(gestures, targets, config, rel)
+        evaluate = lambda t: (targets.flat(poses(t)), lips(t))  # noqa: E731
+    else:
+        tongue = _tongue_ramps(gestures, targets, config)
+        evaluate = lambda t: (_tongue_params(tongue(t)), lips(t))  # noqa: E731
+    plan = Plan("lookahead", timeline, gestures, rel, loudness, config, _evaluate=evaluate)
+    if getattr(targets, "kind", "") == "speaker":
+        plan.info["speaker"] = targets.info()
+        plan.info["constriction_fallbacks"] = list(targets.fallbacks)
     plan.info["early_onsets"] = [(gestures[k].label, au) for k, au in early]
     return plan
 
@@ -302,11 +384,19 @@ def cohen_massaro_plan(timeline: Timeline, *, targets: TongueTargets | None = No
                              frame_times=frame_times, lookahead=False)
     centres = np.array([g.key_time for g in gestures])
     g_count = len(gestures)
+    speaker = getattr(targets, "kind", "") == "speaker"
+    encode = targets.rows if speaker else to_pose_form
+    decode = targets.flat if speaker else from_pose_form
+    n_tongue = 9 if speaker else len(FIELDS)
     alpha_l = np.zeros((g_count, len(AUS)))
-    alpha_t = np.zeros((g_count, len(FIELDS)))
+    alpha_t = np.zeros((g_count, n_tongue))
     th_ant_l, th_car_l = np.zeros_like(alpha_l), np.zeros_like(alpha_l)
     th_ant_t, th_car_t = np.zeros_like(alpha_t), np.zeros_like(alpha_t)
     scale = np.array([config.cm_tongue_theta_scale[g] for g in _GROUP_OF_FIELD])
+    if speaker:  # pose rows: the placement like the position group, the form like the rest
+        scale = np.array([config.cm_tongue_theta_scale[g] for g in (
+            "position", "position", "orientation", "anterior", "middle", "anterior",
+            "middle", "dorsal", "dorsal")])
     for k, g in enumerate(gestures):
         a_l, a_t, (ta, tc) = _dominance_params(g, config)
         alpha_l[k], alpha_t[k] = a_l, a_t
@@ -314,24 +404,27 @@ def cohen_massaro_plan(timeline: Timeline, *, targets: TongueTargets | None = No
         th_ant_t[k], th_car_t[k] = ta * scale, tc * scale
     lip_values = np.stack([g.lips for g in gestures])
     lip_mask = np.stack([g.lip_mask for g in gestures]).astype(float)
-    tongue_values = to_pose_form(np.stack([g.tongue if g.tongue is not None
-                                           else targets.neutral for g in gestures]))
-    tongue_mask = np.array([[g.tongue is not None] * len(FIELDS) for g in gestures], float)
+    tongue_values = encode(np.stack([g.tongue if g.tongue is not None
+                                     else targets.neutral for g in gestures]))
+    tongue_mask = np.array([[g.tongue is not None] * n_tongue for g in gestures], float)
     closures = [g for g in gestures if g.closure]
     ramp = config.cm_closure_ramp_s
 
     def evaluate(t: np.ndarray):
         lips = _blend(t, centres, alpha_l, th_ant_l, th_car_l, config.cm_shape, lip_values,
                       lip_mask, np.zeros(len(AUS)))
-        tongue = from_pose_form(_blend(t, centres, alpha_t, th_ant_t, th_car_t,
-                                       config.cm_shape, tongue_values, tongue_mask,
-                                       to_pose_form(targets.neutral)))
+        tongue = decode(_blend(t, centres, alpha_t, th_ant_t, th_car_t, config.cm_shape,
+                               tongue_values, tongue_mask, encode(targets.neutral[None])[0]))
         for g in closures:  # closure constraint on the AUs the closure fixes
             p = _closure_profile(t, g.hold, ramp)[:, None] * g.lip_mask[None]
             lips = (1 - p) * lips + p * g.lips[None]
         return tongue, lips
 
-    return Plan("cohen-massaro", timeline, gestures, rel, loudness, config, _evaluate=evaluate)
+    plan = Plan("cohen-massaro", timeline, gestures, rel, loudness, config, _evaluate=evaluate)
+    if speaker:
+        plan.info["speaker"] = targets.info()
+        plan.info["constriction_fallbacks"] = list(targets.fallbacks)
+    return plan
 
 
 def _closure_profile(t: np.ndarray, hold: tuple[float, float], ramp: float) -> np.ndarray:
@@ -346,7 +439,7 @@ def _closure_profile(t: np.ndarray, hold: tuple[float, float], ramp: float) -> n
 _TARGET_FIELDS = ("compression_strength", "vowel_compression_base", "vowel_compression_high",
                   "vowel_compression_low", "consonant_compression", "contact_depth_mm",
                   "contacts", "lateral_lowering_rad", "tongue_deformability", "contact_weights")
-_TARGETS: dict[str, TongueTargets] = {}
+_TARGETS: dict[str, object] = {}
 
 
 def _target_key(config: CoarticulationConfig) -> str:
@@ -354,15 +447,18 @@ def _target_key(config: CoarticulationConfig) -> str:
     return repr([dict(v) if hasattr(v, "items") else v for v in values])
 
 
-def _targets_for(config: CoarticulationConfig) -> TongueTargets:
-    """Default-palate targets for ``config``, shared by configs that agree on the targets."""
+def _targets_for(config: CoarticulationConfig):
+    """The bundled speaker's targets for ``config``, shared by configs that agree on the
+    targets."""
+    from ._speaker_targets import SpeakerTargets, default_speaker_targets
+
     key = _target_key(config)
     if key == _target_key(CoarticulationConfig()):
-        return default_targets()
+        return default_speaker_targets()
     if key not in _TARGETS:
         if len(_TARGETS) > 8:
             _TARGETS.clear()
-        _TARGETS[key] = TongueTargets(config=config)
+        _TARGETS[key] = SpeakerTargets(config=config)
     return _TARGETS[key]
 
 

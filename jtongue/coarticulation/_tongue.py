@@ -98,8 +98,9 @@ class VowelSpace:
 
     Parameters
     ----------
-    anchors : {name: ShapeParams}
-        At least three vowels that are not collinear in the vowel space.
+    anchors : {name: ShapeParams or array}
+        At least three vowels that are not collinear in the vowel space: shape parameters, or
+        any rows of numbers of one length (a speaker's pose rows).
     coords : {name: (height, backness)}, optional
         Their positions; by default from the inventory.
     """
@@ -112,8 +113,8 @@ class VowelSpace:
         self.names = tuple(names)
         self.points = np.array([(coords or {}).get(n) or vowel_coordinates(n) for n in names],
                                dtype=float)
-        self.vectors = np.stack([np.asarray(anchors[n].as_vector(), dtype=float)
-                                 for n in names])
+        self.vectors = np.stack([np.asarray(anchors[n].as_vector() if hasattr(
+            anchors[n], "as_vector") else anchors[n], dtype=float) for n in names])
         design = np.column_stack([np.ones(len(names)), self.points])
         self.affine, *_ = np.linalg.lstsq(design, self.vectors, rcond=None)
         self.residuals = self.vectors - design @ self.affine

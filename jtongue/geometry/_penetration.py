@@ -477,40 +477,49 @@ def _excess(virt: Palate, P):
     return jnp.maximum(virt.sphere_excess(P), virt.teeth_excess(P))
 
 
-def _correct_single(params: ShapeParams, palate: Palate, margin, step) -> SkeletonCorrection:
+def _point_excess(virt: Palate, virt_lat: Palate, P):
+    """Excess of the median points over ``virt`` and of the lateral points over ``virt_lat``."""
+    return jnp.concatenate([_excess(virt, P[:4]), _excess(virt_lat, P[4:])])
+
+
+def _correct_single(params: ShapeParams, palate: Palate, margin, step,
+                    lateral_margin=None) -> SkeletonCorrection:
     virt = palate.virtual(margin)
+    virt_lat = virt if lateral_margin is None else palate.virtual(lateral_margin)
     P0 = skeleton(params)
-    before = _excess(virt, P0)
+    before = _point_excess(virt, virt_lat, P0)
     feasible = jnp.array(True)
     turned = stepped = jnp.zeros(10, dtype=bool)
     for _ in range(PASS1_SWEEPS):
         if virt.kind == "outline":  # static: the kind is part of the pytree structure
             params, ok1, t1 = _median_boundary_pass(params, virt)
             s1 = jnp.zeros(10, dtype=bool)  # the incisor is part of the outline
-            params, ok2, t2 = _lateral_boundary_pass(params, virt)
+            params, ok2, t2 = _lateral_boundary_pass(params, virt_lat)
         else:
             params, ok1, t1 = _median_sphere_pass(params, virt)
             params, s1 = _median_teeth_pass(params, virt, step)
-            params, ok2, t2 = _lateral_pass(params, virt)
+            params, ok2, t2 = _lateral_pass(params, virt_lat)
         feasible &= ok1 & jnp.all(ok2)
         turned |= t1 | t2
         stepped |= s1
     P = skeleton(params)
-    after = _excess(virt, P)
+    after = _point_excess(virt, virt_lat, P)
     root_inside = before[3] <= 0
     ok = jnp.all(after <= INSIDE_TOL_MM) & root_inside & feasible
     return SkeletonCorrection(params, P, after, before > 0, turned, stepped, ok, root_inside)
 
 
 @jax.jit
-def _correct_jit(params, palate, margin, step):
+def _correct_jit(params, palate, margin, step, lateral_margin):
     if jnp.ndim(params.l1) == 0:
-        return _correct_single(params, palate, margin, step)
-    return jax.vmap(_correct_single, in_axes=(0, None, None, None))(params, palate, margin, step)
+        return _correct_single(params, palate, margin, step, lateral_margin)
+    return jax.vmap(_correct_single, in_axes=(0, None, None, None, None))(
+        params, palate, margin, step, lateral_margin)
 
 
 def correct_skeleton(params: ShapeParams, palate: Palate, *, margin: float | None = None,
-                     teeth_step_mm: float = TEETH_STEP_MM) -> SkeletonCorrection:
+                     teeth_step_mm: float = TEETH_STEP_MM,
+                     lateral_margin: float | None = None) -> SkeletonCorrection:
     """Pass 1 with its diagnostics: keep the skeleton inside the virtual palate.
 
     Parameters
@@ -523,6 +532,10 @@ def correct_skeleton(params: ShapeParams, palate: Palate, *, margin: float | Non
         Shrink of the virtual palate, mm (default ``palate.margin``).
     teeth_step_mm : float
         Step of the teeth correction along the plane normal, mm.
+    lateral_margin : float, optional
+        Margin of the lateral points, mm (default ``margin``): a speaker's lateral points lie
+        closer to the palate than its median points in its own shapes (the lateral edges
+        carry less field), see :func:`jtongue.animation.animate`.
 
     Returns
     -------
@@ -530,9 +543,9 @@ def correct_skeleton(params: ShapeParams, palate: Palate, *, margin: float | Non
         Corrected parameters, points, remaining excess and flags.  Jittable (``margin`` and
         ``teeth_step_mm`` may be traced).
     """
-    m = palate.margin if margin is None else margin
-    return _correct_jit(params, palate, jnp.asarray(m, dtype=float),
-                        jnp.asarray(teeth_step_mm, dtype=float))
+    m = jnp.asarray(palate.margin if margin is None else margin, dtype=float)
+    lat = m if lateral_margin is None else jnp.asarray(lateral_margin, dtype=float)
+    return _correct_jit(params, palate, m, jnp.asarray(teeth_step_mm, dtype=float), lat)
 
 
 def _is_traced(*values) -> bool:

@@ -24,5 +24,6 @@ from ._constriction import (
     consonant as consonant,
     place_points as place_points,
     solve_constriction as solve_constriction,
+    solve_constriction_from as solve_constriction_from,
 )
 from ._speaker import Speaker as Speaker

@@ -54,6 +54,15 @@ BEND_RANGE: tuple[float, float] = (math.radians(-30.0), math.radians(120.0))
 #: a tip pointing 60 degrees downwards (tip lowered behind the lower incisors) to one pointing
 #: straight down from above (a curled, retroflex tip): the chain may turn, never fold.
 ORIENTATION_RANGE: tuple[float, float] = (math.radians(-60.0), math.radians(150.0))
+#: Largest half-width (mm) of the tongue: the largest lateral distance of a lateral skeleton
+#: point plus the thickness ``rho / V0`` (the surface lies one thickness beyond the lateral
+#: points: measured on the bundled speaker's shapes, mesh half-width = lateral z + rho/V0 to
+#: 0.1 mm).  An adult tongue is about 5 cm wide (anatomy texts; it fills the space between
+#: the lower dental arch, about 5-6 cm between the molars' lingual faces), so 2 x 27 mm
+#: bounds it.  A midsagittal contour does not see the width: without this bound a fit may
+#: give a thick tongue wide lateral edges as well (an 88 mm wide tongue, with its sides
+#: 5-10 mm through the palate's vault).
+MAX_HALF_WIDTH_MM = 27.0
 #: Range of the width scale ``w`` of a pose.
 WIDTH_SCALE_RANGE: tuple[float, float] = (0.4, 2.5)
 
@@ -299,6 +308,10 @@ def plausibility_violations(params: ShapeParams, *, rest_lengths: Any = None) ->
         if not lo - 1e-6 <= v[name] <= hi + 1e-6:
             out.append(f"{name} = {math.degrees(v[name]):.1f} deg is outside "
                        f"[{math.degrees(lo):g}, {math.degrees(hi):g}] deg (folded chain)")
+    half = half_width_mm(params)
+    if half > MAX_HALF_WIDTH_MM + 1e-6:
+        out.append(f"the tongue is {2 * half:.1f} mm wide (lateral points plus thickness; "
+                   f"limit {2 * MAX_HALF_WIDTH_MM:g} mm)")
     theta = np.asarray(median_directions(params))
     d = np.stack([-np.cos(theta), np.sin(theta)], axis=1) * lengths[:, None]
     p0 = np.array([v["x0"], v["y0"]])
@@ -306,6 +319,16 @@ def plausibility_violations(params: ShapeParams, *, rest_lengths: Any = None) ->
     if _segments_cross(pts[0], pts[1], pts[2], pts[3]):
         out.append("the median chain crosses itself (segments 1 and 3)")
     return out
+
+
+def half_width_mm(params: ShapeParams) -> float:
+    """Half-width of the tongue (mm): the largest ``|z|`` of a lateral skeleton point plus
+    the thickness ``rho / V0`` (see :data:`MAX_HALF_WIDTH_MM`)."""
+    from ..model import skeleton
+
+    P = np.asarray(skeleton(params))
+    v = dict(zip(FIELD_INFO, host_vector(params), strict=True))
+    return float(np.max(np.abs(P[4:, 2] - v["z0"])) + v["rho"] / v["V0"])
 
 
 def _segments_cross(a, b, c, d) -> bool:

@@ -41,6 +41,7 @@ from ..model import MIDSAGITTAL_TOPOLOGY, ShapeParams, field_analytic, skeleton
 from ._anatomy import Pose, host_pose_params, skeleton_params
 from ._variables import (
     anatomy_from_v,
+    half_width_residual,
     pose_from_u,
     pose_of_u,
     u_from_pose,
@@ -225,16 +226,16 @@ def _residuals(u, args):
     r_pen = PENETRATION_WEIGHT * s * jax.nn.softplus(ex / s) / math.sqrt(outline.shape[0])
     # the speaker's volume
     r_vol = VOLUME_WEIGHT * (jnp.log(volume_estimate(P, rho, V0)) - jnp.log(vol_target))
+    r_width = half_width_residual(P, t)
     r_change = CHANGE_WEIGHT * (u - u_ctx)
     P_ctx = skeleton(ShapeParams.from_vector(skeleton_params(
         L, W, coronal, rho, V0, *pose_from_u(u_ctx))))
     r_points = (jnp.asarray(CHANGE_WEIGHTS_PER_MM)[:, None] * (P[:4, :2] - P_ctx[:4, :2])).ravel()
-    return jnp.concatenate([r_contact[None], r_art[None], r_pen, r_vol[None], r_change,
-                            r_points])
+    return jnp.concatenate([r_contact[None], r_art[None], r_pen, r_vol[None], r_width[None],
+                            r_change, r_points])
 
 
-@jax.jit
-def _solve(u0, args):
+def _solve_traced(u0, args):
     import optimistix as optx
 
     solver = optx.LevenbergMarquardt(rtol=1e-5, atol=1e-5)
@@ -242,8 +243,34 @@ def _solve(u0, args):
     return sol.value, sol.result._value, sol.stats["num_steps"]
 
 
-def solve_constriction(speaker: Speaker, place: str, context: str | ShapeParams,
-                       gap_mm: float = 0.0) -> Constriction:
+def _traced_sources() -> list:
+    """The sources the constriction program is traced from (its export is keyed by them)."""
+    from pathlib import Path
+
+    from .. import geometry, model
+
+    here = Path(__file__).parent
+    return (sorted(Path(model.__file__).parent.glob("*.py"))
+            + sorted(Path(geometry.__file__).parent.glob("*.py"))
+            + [here / "_constriction.py", here / "_variables.py", here / "_anatomy.py"])
+
+
+_PROGRAM = None
+
+
+def _solve(u0, args):
+    """The constriction solve, compiled once per process from its export (tracing the
+    solver costs some 20 s, loading the export milliseconds: :mod:`jtongue._export`)."""
+    global _PROGRAM
+    if _PROGRAM is None:
+        from .._export import exported_function
+
+        _PROGRAM = exported_function(_solve_traced, "speaker_programs", _traced_sources())
+    return _PROGRAM(u0, args)
+
+
+def solve_constriction(speaker: Speaker, place: str, context: str | ShapeParams | Pose,
+                       gap_mm: float = 0.0, *, start: Pose | None = None) -> Constriction:
     """The constriction at ``place`` of the speaker's palate as a minimal change from
     ``context``.
 
@@ -251,11 +278,15 @@ def solve_constriction(speaker: Speaker, place: str, context: str | ShapeParams,
     ----------
     speaker : Speaker
     place : {"dental", "alveolar", "postalveolar", "palatal", "velar", "uvular"}
-    context : str or ShapeParams
-        A pose name of the speaker (a vowel) or parameters (taken to the closest pose of the
-        speaker's anatomy).
+    context : str, Pose or ShapeParams
+        A pose name of the speaker (a vowel), a pose, or parameters (taken to the closest pose
+        of the speaker's anatomy).
     gap_mm : float
         0 for contact; the width of the channel otherwise (a fricative's 1 mm).
+    start : Pose, optional
+        Where the solve starts (default: the context).  The solve is local: from a context far
+        from the place it may stop in a minimum short of contact, and starting from a nearby
+        constriction (the same place in another context) reaches it more often.
 
     Returns
     -------
@@ -274,10 +305,12 @@ def solve_constriction(speaker: Speaker, place: str, context: str | ShapeParams,
         raise InputError(f"gap_mm must be a number of mm in [0, 20], got {gap_mm!r}")
     if isinstance(context, str):
         pose = speaker.pose(context)
+    elif isinstance(context, Pose):
+        pose = context
     elif isinstance(context, ShapeParams):
         pose = speaker.pose_of(context)
     else:
-        raise InputError(f"context must be a pose name or ShapeParams, got "
+        raise InputError(f"context must be a pose name, a Pose or ShapeParams, got "
                          f"{type(context).__name__}")
     anatomy = speaker.anatomy
     pts = place_points(speaker.palate, place)
@@ -288,7 +321,8 @@ def solve_constriction(speaker: Speaker, place: str, context: str | ShapeParams,
             jnp.asarray(np.asarray(anatomy.coronal, dtype=float)), speaker.palate,
             jnp.asarray(pts), jnp.asarray(gap), jnp.asarray(vol_target),
             jnp.asarray(PLACES[place][1] == "tip"))
-    u, code, steps = _solve(jnp.asarray(u_ctx), args)
+    u0 = u_ctx if start is None else u_from_pose(start)
+    u, code, steps = _solve(jnp.asarray(u0), args)
     u = np.asarray(u)
     finite = bool(np.all(np.isfinite(u)))
     if not finite:
@@ -322,6 +356,22 @@ def solve_constriction(speaker: Speaker, place: str, context: str | ShapeParams,
                         achieved_gap_mm=achieved, contact_mm=pts[j],
                         max_penetration_mm=float(np.max(ex)), volume_mm3=volume,
                         converged=converged, message=message)
+
+
+def solve_constriction_from(speaker: Speaker, place: str, context: str | ShapeParams | Pose,
+                            gap_mm: float = 0.0, starts=()) -> Constriction:
+    """:func:`solve_constriction` from the context, then from each pose of ``starts`` (nearby
+    constrictions: the same place in another context or another consonant of the place)
+    until one converges; the first that converges, else the one closest to its gap."""
+    best = None
+    for start in (None, *starts):
+        r = solve_constriction(speaker, place, context, gap_mm, start=start)
+        if r.converged:
+            return r
+        miss = abs(r.achieved_gap_mm - r.gap_mm) + max(r.max_penetration_mm, 0.0)
+        if best is None or miss < best[0]:
+            best = (miss, r)
+    return best[1]
 
 
 def consonant(speaker: Speaker, phoneme: str, context: str | ShapeParams) -> ShapeParams | None:

@@ -18,6 +18,8 @@ from ._anatomy import Anatomy, Pose, host_pose_params, pose_from_params
 
 #: Format name and version of :meth:`Speaker.to_json`.
 FORMAT = "jtongue.Speaker"
+#: Clearance (mm) of the rest pose's midsagittal section below the palate.
+REST_CLEARANCE_MM = 2.0
 VERSION = 1
 
 
@@ -96,17 +98,56 @@ class Speaker:
         """The tongue's volume (mm^3), kept by every pose."""
         return float(self.anatomy.volume_mm3)
 
+    @property
+    def volume_estimate_mm3(self) -> float:
+        """The volume in the units of the smooth volume estimate that the solvers keep
+        (:attr:`volume_mm3` over :attr:`volume_scale`)."""
+        return self.volume_mm3 / self.volume_scale
+
+    def keep_volume(self, params: Any) -> np.ndarray:
+        """Rows of shape parameters (N, 23) of this speaker with the speaker's volume: the
+        lateral lengths of each row scaled by one factor (the widths carry the volume, as in
+        the joint fit and the constriction solve)."""
+        from ._rows import keep_volume
+
+        return keep_volume(params, self.volume_estimate_mm3)[0]
+
     def rest_pose(self) -> Pose:
-        """The speaker's rest pose: every segment at its rest length and rest width, the tip
-        and angles the median of the poses (a schwa-like shape)."""
+        """The speaker's rest pose: every segment at its rest length, the tip and angles the
+        median of the poses (a schwa-like shape), the width scale the one that gives it the
+        speaker's volume, lowered where need be so that it clears the palate by
+        :data:`REST_CLEARANCE_MM`."""
         if not self._poses:
             raise InputError(f"speaker {self.name!r} has no poses")
         tips = np.array([np.asarray(p.tip) for p in self._poses.values()])
         angles = np.array([np.asarray(p.angles) for p in self._poses.values()])
         width = float(np.exp(np.median([math.log(float(p.width_scale))
                                         for p in self._poses.values()])))
-        return Pose(np.median(tips, axis=0), np.median(angles, axis=0), (0.0, 0.0, 0.0),
+        pose = Pose(np.median(tips, axis=0), np.median(angles, axis=0), (0.0, 0.0, 0.0),
                     width)
+        if math.isfinite(self.volume_mm3):  # the width that gives it the speaker's volume
+            from ._rows import keep_volume
+
+            vec = np.asarray(host_pose_params(self.anatomy, pose).as_vector(), dtype=float)
+            factor = float(keep_volume(vec[None], self.volume_estimate_mm3)[1][0])
+            pose = Pose(pose.tip, pose.angles, pose.stretch, width * factor)
+        return self._below_palate(pose)
+
+    def _below_palate(self, pose: Pose) -> Pose:
+        """``pose`` moved straight down until its midsagittal section clears the palate by
+        :data:`REST_CLEARANCE_MM` (a rest tongue touches nothing)."""
+        from ..geometry import dorsal_outline
+        from ._constriction import midsagittal_excess
+
+        tip = np.asarray(pose.tip, dtype=float)
+        for _ in range(4):
+            moved = Pose(tip, pose.angles, pose.stretch, pose.width_scale)
+            section = dorsal_outline(host_pose_params(self.anatomy, moved))
+            ex = float(np.max(midsagittal_excess(self.palate, section)))
+            if ex <= -REST_CLEARANCE_MM + 0.05:
+                break
+            tip = tip - np.array([0.0, ex + REST_CLEARANCE_MM])
+        return Pose(tip, pose.angles, pose.stretch, pose.width_scale)
 
     def constriction(self, place: str, context: str | ShapeParams, gap_mm: float = 0.0,
                      **options: Any) -> ShapeParams:

@@ -19,6 +19,7 @@ import numpy as np
 from ..model import DEFAULT_TOPOLOGY, field_from_skeleton
 from ._anatomy import (
     BEND_RANGE,
+    MAX_HALF_WIDTH_MM,
     MAX_STRETCH,
     MIN_REST_MM,
     ORIENTATION_RANGE,
@@ -148,3 +149,17 @@ def volume_estimate(P: jnp.ndarray, rho, V0) -> jnp.ndarray:
 
 #: :func:`volume_estimate` of a batch of skeletons (K, 10, 3) and thicknesses (K,), compiled.
 volume_estimates = jax.jit(jax.vmap(lambda P, t: _volume(P, t)))
+
+
+# ---------------------------------------------------------------------- width bound
+#: Weight (per mm beyond the bound) of :func:`half_width_residual`, and its softness (mm).
+HALF_WIDTH_WEIGHT = 5.0
+HALF_WIDTH_SOFTNESS_MM = 0.3
+
+
+def half_width_residual(P: jnp.ndarray, thickness) -> jnp.ndarray:
+    """Soft bound of the tongue's half-width (the largest lateral ``|z|`` plus the thickness)
+    to :data:`MAX_HALF_WIDTH_MM`: zero well inside, ``HALF_WIDTH_WEIGHT`` per mm beyond."""
+    half = jnp.max(jnp.abs(P[4:, 2] - P[0, 2])) + thickness
+    s = HALF_WIDTH_SOFTNESS_MM
+    return HALF_WIDTH_WEIGHT * s * jax.nn.softplus((half - MAX_HALF_WIDTH_MM) / s)

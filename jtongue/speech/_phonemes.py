@@ -6,9 +6,13 @@ the articulatory features the coarticulation model needs: vowel height and backn
 IPA vowel chart (0 = open/front, 1 = close/back), place and manner of articulation for
 consonants, and, for diphthongs, the glide vowel.
 
-Labels are read in three alphabets: ARPAbet (case-insensitive, optional stress digit 0/1/2),
-IPA (``ɑ``, ``tʃ``, ``ɹ``; length and stress marks are ignored) and the English SAMPA used by
-MBROLA ``.pho`` files (``A:``, ``tS``, ``@U``).  ARPAbet and SAMPA disagree on some symbols (ARPAbet
+Labels are read in three alphabets: ARPAbet (case-insensitive, optional stress digit 0/1/2;
+the symbols of the full ARPAbet and of TIMIT beyond the CMU set, such as ``AXR``, ``IX``,
+``DX``, ``EL`` or the closures ``tcl``, map to their nearest inventory phoneme), IPA (``ɑ``,
+``tʃ``, ``ɹ``, and the ``english_mfa`` phone set of the Montreal Forced Aligner, such as
+``aj``, ``ʉː``, ``cʰ``, ``ɫ̩``; length, stress, aspiration, secondary articulation and other
+diacritics are ignored) and the English SAMPA used by MBROLA ``.pho`` files (``A:``, ``tS``,
+``@U``).  ARPAbet and SAMPA disagree on some symbols (ARPAbet
 ``D`` is /d/, SAMPA ``D`` is /ð/), so SAMPA is never guessed: ask for it with
 ``alphabet="sampa"``.
 """
@@ -26,7 +30,7 @@ PAUSE = "PAU"
 
 #: Labels that aligners and synthesisers write for silence (compared case-insensitively).
 PAUSE_LABELS = frozenset(
-    {"", "pau", "sil", "sp", "spn", "_", "#", "<p:>", "<sil>", "silence", "h#", "pause"}
+    {"", "pau", "sil", "sp", "spn", "_", "#", "<p:>", "<sil>", "silence", "h#", "pause", "epi"}
 )
 
 
@@ -155,11 +159,31 @@ _IPA_EXTRA: dict[str, tuple[str, ...]] = {
     "aɪɚ": ("AY", "ER"), "aɪə": ("AY", "AX"), "aʊɚ": ("AW", "ER"), "iə": ("IY", "AX"),
     "r": ("R",), "ɾ": ("D",), "ʔ": ("HH",), "ɫ": ("L",), "ɡ": ("G",), "x": ("K",),
     "ʍ": ("W",), "ç": ("HH",), "ʧ": ("CH",), "ʤ": ("JH",), "ɦ": ("HH",),
+    # Montreal Forced Aligner (english_mfa): diphthongs written with a glide are one phoneme
+    "ej": ("EY",), "aj": ("AY",), "aw": ("AW",), "ow": ("OW",), "ɔj": ("OY",), "əw": ("OW",),
+    "oɪ": ("OY",), "ɑɪ": ("AY",), "ɑʊ": ("AW",), "ʌɪ": ("AY",), "æʊ": ("AW",),
+    # ... fronted /u/, palatal allophones of /k g n l/, and narrow consonants, each to the
+    # inventory phoneme nearest in place and manner
+    "ʉ": ("UW",), "ɯ": ("UW",), "ɘ": ("AX",), "c": ("K",), "ɟ": ("G",), "ɲ": ("N",),
+    "ʎ": ("L",), "ɱ": ("M",), "ɖ": ("D",), "ʈ": ("T",), "ɳ": ("N",), "ɭ": ("L",),
+    "ɻ": ("R",), "ʀ": ("R",), "ʁ": ("R",), "ɣ": ("G",), "χ": ("K",),
+    "β": ("V",), "ɸ": ("F",), "ʋ": ("V",), "ʝ": ("Y",), "ɰ": ("W",), "ɥ": ("W",),
+    "ɬ": ("L",), "ɮ": ("L",), "ɕ": ("SH",), "ʑ": ("ZH",), "ʂ": ("SH",), "ʐ": ("ZH",),
+    "ħ": ("HH",), "ʕ": ("HH",),
 }
 
-# Marks that carry no phoneme identity here: length, stress, syllabicity, aspiration, ...
-_IPA_IGNORED = "ːˑˈˌ.‿-ʰʲʷ˞"
-_IPA_IGNORED_COMBINING = {"\u0329", "\u030d", "\u0303", "\u031a", "\u0361", "\u035c", "\u0325"}
+# Marks that carry no phoneme identity here: length, stress, syllabicity, aspiration,
+# secondary articulation, tone, ...  Every spacing modifier letter (Unicode category Lm, Sk:
+# ː ˑ ˈ ˌ ʰ ʲ ʷ ˠ ˤ ˀ ʼ ˞ ...) and every combining mark except the cedilla of ç (kept so that
+# NFC restores ç) is dropped, as are these separators.
+_IPA_SEPARATORS = ".‿-"
+_IPA_KEPT_COMBINING = {"\u0327"}
+# Narrow spellings resolved before the marks are dropped: the nasal flap of "winter" is an
+# /n/ (not the /d/ of a plain flap), a rhotic hook makes a central vowel /ɝ/ and any other vowel
+# vowel + /ɹ/, and two long vowels of the British sets are the /ɛ/ of "square" and the /ɑ/ of
+# "start".
+_IPA_NARROW = (("ɾ\u0303", "n"), ("ə\u02de", "ɚ"), ("ɜ\u02de", "ɚ"), ("\u02de", "ɹ"),
+               ("eː", "ɛ"), ("aː", "ɑ"))
 
 _SAMPA_EXTRA: dict[str, tuple[str, ...]] = {
     "A": ("AA",), "Q": ("AA",), "O": ("AO",), "3": ("ER",), "3`": ("ER",), "@`": ("ER",),
@@ -184,7 +208,17 @@ _SAMPA_TABLE: dict[str, tuple[str, ...]] = {p.sampa: (p.arpabet,) for p in _ENTR
 _SAMPA_TABLE.update(_SAMPA_EXTRA)
 _SAMPA_TABLE.pop("_", None)
 
-_ARPA_RE = re.compile(r"^([A-Za-z]{1,3})([012])?$")
+_ARPA_RE = re.compile(r"^([A-Za-z]{1,3}(?:-[Hh])?)([012])?$")
+
+# Symbols of the full ARPAbet and of TIMIT that the CMU dictionary does not use, each to the
+# nearest inventory phoneme.  Syllabic consonants are the consonant, flaps the stop (the nasal
+# flap NX its nasal), the glottal stop Q the glottal HH (as IPA ʔ), and a stop closure
+# (``tcl``) the stop itself; the readers join a closure and its release into one segment.
+ARPABET_ALIASES: dict[str, str] = {
+    "AXR": "ER", "IX": "IH", "UX": "UW", "AX-H": "AX", "AXH": "AX", "EL": "L", "EM": "M",
+    "EN": "N", "ENG": "NG", "NX": "N", "DX": "D", "Q": "HH", "HV": "HH", "H": "HH",
+    "WH": "W", "BCL": "B", "DCL": "D", "GCL": "G", "PCL": "P", "TCL": "T", "KCL": "K",
+}
 
 ALPHABETS = ("auto", "arpabet", "ipa", "sampa")
 
@@ -197,9 +231,13 @@ def inventory_text() -> str:
 
 def _clean_ipa(token: str) -> str:
     text = unicodedata.normalize("NFD", token)
-    text = "".join(ch for ch in text if ch not in _IPA_IGNORED_COMBINING)
+    for narrow, broad in _IPA_NARROW:
+        text = text.replace(narrow, broad)
+    text = "".join(ch for ch in text
+                   if not (unicodedata.combining(ch) and ch not in _IPA_KEPT_COMBINING))
     text = unicodedata.normalize("NFC", text)
-    return "".join(ch for ch in text if ch not in _IPA_IGNORED and not ch.isspace())
+    return "".join(ch for ch in text if ch not in _IPA_SEPARATORS and not ch.isspace()
+                   and unicodedata.category(ch) not in ("Lm", "Sk"))
 
 
 def ipa_to_arpabet(token: str) -> tuple[str, ...] | None:
@@ -259,8 +297,11 @@ def parse_label(label: str, *, alphabet: str = "auto",
         return [(PAUSE, 0)]
     if alphabet in ("auto", "arpabet"):
         m = _ARPA_RE.match(text)
-        if m and m.group(1).upper() in INVENTORY:
-            return [(m.group(1).upper(), int(m.group(2) or 0))]
+        if m:
+            symbol = m.group(1).upper()
+            symbol = ARPABET_ALIASES.get(symbol, symbol)
+            if symbol in INVENTORY:
+                return [(symbol, int(m.group(2) or 0))]
     if alphabet in ("auto", "ipa"):
         parts = ipa_to_arpabet(text)
         if parts:
