@@ -111,12 +111,13 @@ def cmd_presets(args: argparse.Namespace) -> int:
     print(f"wrote {path} and {path.with_suffix('.png')}")
     from .presets import build_speaker
 
-    spath, fit = build_speaker(out)
+    spath, fit = build_speaker(out, context_table=not args.no_context_table)
     rms = list(fit.rms_mm.values())
     print(f"one speaker (joint fit): two-sided RMS median {sorted(rms)[len(rms) // 2]:.3f} mm, "
           f"worst {max(rms):.3f} mm, volume spread {100 * fit.volume_spread:.2f} %, "
           f"thickness {fit.speaker.anatomy.thickness_mm:.1f} mm")
-    print(f"wrote {spath} (vowels and the consonants by contact)")
+    table = "" if args.no_context_table else ", and every place on every vowel"
+    print(f"wrote {spath} (vowels and the consonants by contact{table})")
     return 0
 
 
@@ -148,4 +149,7 @@ def register(sub) -> None:
     q = sub.add_parser("presets", help="build or list the vowel presets")
     q.add_argument("action", choices=["build", "list"])
     q.add_argument("--out", help="folder for vowels.json (default: the package's presets)")
+    q.add_argument("--no-context-table", action="store_true",
+                   help="leave out the constrictions of every place on every vowel (speech "
+                        "then solves them when it needs them)")
     q.set_defaults(func=cmd_presets)

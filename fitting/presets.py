@@ -104,10 +104,13 @@ def digitise_vowel_images(image_dir: str | os.PathLike | None = None) -> dict:
 
 
 def build_speaker(out_dir: str | os.PathLike | None = None, *,
-                  image_dir: str | os.PathLike | None = None):
+                  image_dir: str | os.PathLike | None = None, context_table: bool = True):
     """Fit the seven figure-4 vowels jointly (one speaker, the default palate), derive every
     consonant of :data:`jtongue.speaker.CONSONANT_PLACES` by contact from the speaker's rest
-    pose, and write ``speaker.json`` to ``out_dir`` (default: the package's preset folder).
+    pose and, with ``context_table``, every place's constriction on every vowel
+    (:meth:`jtongue.coarticulation.SpeakerTargets.context_table`: what speech looks up
+    instead of solving), and write ``speaker.json`` to ``out_dir`` (default: the package's
+    preset folder).
 
     Returns the path and the :class:`fitting.SpeakerFit`.  A joint fit or a constriction that
     fails raises, so a broken speaker file is never written.
@@ -138,6 +141,10 @@ def build_speaker(out_dir: str | os.PathLike | None = None, *,
                              f"{r.max_penetration_mm:.2f} mm; speaker not written")
         poses[phoneme] = r.pose
     speaker = speaker.with_poses(poses)
+    if context_table:
+        from jtongue.coarticulation import SpeakerTargets
+
+        speaker = speaker.with_poses(SpeakerTargets(speaker).context_table())
     path = out / SPEAKER_FILE
     speaker.save(path)
     if out_dir is None:

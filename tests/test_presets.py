@@ -44,7 +44,7 @@ def test_presets_build_rebuilds_the_committed_presets_from_the_images(tmp_path, 
     # `jtongue presets build --out DIR`: the seven figure-4 fits, as a document that loads back
     # and matches the committed presets.
     committed = (preset_dir() / PRESET_FILE).read_bytes()
-    assert main(["presets", "build", "--out", str(tmp_path)]) == 0
+    assert main(["presets", "build", "--out", str(tmp_path), "--no-context-table"]) == 0
     printed = capsys.readouterr().out
     doc = json.loads((tmp_path / PRESET_FILE).read_text())
     assert (doc["format"], doc["version"]) == ("jtongue.presets", 1)
@@ -65,7 +65,11 @@ def test_presets_build_rebuilds_the_committed_presets_from_the_images(tmp_path, 
     # the one speaker: the vowels fitted jointly and the consonants by contact, as committed
     built = jtongue.Speaker.load(tmp_path / "speaker.json")
     kept = jtongue.presets.speaker()
-    assert built.names == kept.names and "K" in built.names and "rest" in built.names
+    # the committed speaker also holds its context table (every place on every vowel)
+    table = [n for n in kept.names if "@" in n]
+    assert len(table) >= 40
+    assert built.names == [n for n in kept.names if "@" not in n]
+    assert "K" in built.names and "rest" in built.names
     assert built.anatomy.thickness_mm == pytest.approx(kept.anatomy.thickness_mm, rel=1e-3)
     for name in built.names:
         a = np.array(list(built.params(name).to_dict().values()))

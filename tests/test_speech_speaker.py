@@ -194,3 +194,28 @@ def test_shrinkwrap_frames(anim):
     assert abs(f.mesh.volume / anim.tracks.info["speaker"]["volume_mm3"] - 1.0) <= 0.05
     with pytest.raises(jtongue.InputError, match="mesher"):
         animate(anim.tracks, mesher="voxels")
+
+
+def test_speech_cli_reads_an_htk_label_file_with_a_speaker(tmp_path, capsys):
+    from jtongue.cli import main
+
+    speaker = tmp_path / "speaker.json"
+    presets.speaker().save(speaker)
+    lab = tmp_path / "utt.lab"
+    rows = [("sil", 0.0, 0.2), ("t", 0.2, 0.28), ("iy", 0.28, 0.45), ("sil", 0.45, 0.6)]
+    lab.write_text("".join(f"{round(a * 1e7)} {round(b * 1e7)} {p}\n" for p, a, b in rows))
+    out = tmp_path / "tracks.json"
+    assert main(["speech", "--phonemes", str(lab), "--speaker", str(speaker),
+                 "--out", str(out), "--fps", "20"]) == 0
+    tracks = jtongue.coarticulation.Tracks.from_json(out)
+    assert tracks.duration == pytest.approx(0.6)
+    assert tracks.info["speaker"]["name"] == presets.speaker().name
+    # a speaker file that is not one: one message, exit 2, nothing written
+    bad = tmp_path / "bad.json"
+    bad.write_text("{}")
+    out2 = tmp_path / "t2.json"
+    assert main(["speech", "--phonemes", str(lab), "--speaker", str(bad),
+                 "--out", str(out2)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "bad.json" in err
+    assert not out2.exists()

@@ -49,7 +49,8 @@ def read_utterance(args: argparse.Namespace):
     if args.textgrid:
         timeline = read_textgrid(path, tier=args.tier, alphabet=args.alphabet or "auto")
     else:
-        timeline = read_timeline(path, alphabet=args.alphabet)
+        timeline = read_timeline(path, alphabet=args.alphabet, units=args.units,
+                                 sample_rate=args.sample_rate)
     if args.rate != 1.0:  # a timing file is spoken faster by compressing its times
         timeline = timeline.scaled(1.0 / args.rate)
     return timeline, None, [], str(path)
@@ -130,7 +131,8 @@ def add_utterance_options(p: argparse.ArgumentParser):
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--text", help="English text")
     src.add_argument("--phonemes", metavar="FILE",
-                     help="timing file: TSV/CSV 'phoneme,start,end' (s) or MBROLA .pho")
+                     help="timing file: TSV/CSV 'phoneme,start,end' (s, aligner CSVs with word "
+                          "rows too), HTK .lab, TIMIT .phn, xlabel, or MBROLA .pho")
     src.add_argument("--textgrid", metavar="FILE", help="Praat TextGrid with a phone tier")
     p.add_argument("--fps", type=_positive("--fps"), default=30.0,
                    help="frames per second (default 30)")
@@ -146,6 +148,11 @@ def add_utterance_options(p: argparse.ArgumentParser):
     p.add_argument("--tier", help="TextGrid tier name (default: the phone tier)")
     p.add_argument("--alphabet", choices=["auto", "arpabet", "ipa", "sampa"],
                    help="phoneme labels of the file (default: auto; sampa for .pho)")
+    p.add_argument("--units", default="auto", choices=["auto", "seconds", "htk", "samples"],
+                   help="times of a 'start end label' file: seconds, HTK 100 ns units or "
+                        "sample numbers (default: by suffix, .lab HTK, .phn samples)")
+    p.add_argument("--sample-rate", type=_positive("--sample-rate"), default=16000.0,
+                   help="sample rate of sample-number times (TIMIT .phn), Hz (default 16000)")
     return src
 
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from functools import lru_cache
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -54,9 +55,69 @@ def row_pose(row: np.ndarray) -> Pose:
     return Pose(r[0:2], r[2:5], r[5:8], float(r[8]))
 
 
+def context_label(phoneme: str, part: str = "") -> str:
+    """``"AO"``, or ``"EY.nucleus"`` for a diphthong's part."""
+    return phoneme if not part else f"{phoneme}.{part}"
+
+
+def context_pose_name(place: str, gap: float, vowel: str) -> str:
+    """Name of a speaker pose holding the constriction at ``place`` (with ``gap``) made on
+    ``vowel``, e.g. ``"velar:0@IY"``."""
+    return f"{place}:{gap:g}@{vowel}"
+
+
+#: A constriction interpolated over the vowel chart is taken when its gap is within this of
+#: the one asked and it crosses the palate nowhere by more (mm), after rigid moves.
+_CHECK_TOL_MM = 0.2
+_CHECK_MOVES = 3
+
+
+def check_constriction(speaker: Speaker, place: str, gap: float, pose: Pose) -> Pose | None:
+    """``pose`` moved rigidly (its tip) until its gap at ``place`` is ``gap`` and it crosses
+    the palate nowhere, within :data:`_CHECK_TOL_MM`; ``None`` when that fails."""
+    from ..geometry import dorsal_outline
+    from ..geometry._outline import nearest_on_polyline
+    from ..speaker import PLACES, place_points
+    from ..speaker._anatomy import host_pose_params
+    from ..speaker._constriction import midsagittal_excess
+
+    pts = place_points(speaker.palate, place)
+    # away from the tongue at the place: the rigid move closes or opens the gap along it
+    outward = -np.asarray(speaker.palate.landmark_normal(PLACES[place][0]), dtype=float)
+    outward = outward / max(float(np.linalg.norm(outward)), 1e-12)
+    tip = np.asarray(pose.tip, dtype=float)
+    for _ in range(_CHECK_MOVES + 1):
+        moved = Pose(tip, pose.angles, pose.stretch, pose.width_scale)
+        section = dorsal_outline(host_pose_params(speaker.anatomy, moved))
+        ex = float(np.max(midsagittal_excess(speaker.palate, section)))
+        d = nearest_on_polyline(pts, section)[0]
+        j = int(np.argmin(d))
+        achieved = -ex if (ex > 0 and d[j] < 0.05) else float(d[j])
+        if abs(achieved - gap) <= _CHECK_TOL_MM and ex <= _CHECK_TOL_MM:
+            return moved
+        tip = tip + (achieved - gap) * outward
+    return None
+
+
 #: A point counts as inside a virtual palate up to this excess (mm), as in pass 1.
 _INSIDE_MM = 1e-6
-_BISECTIONS = 14
+#: Margins tried at once, and refinements of the bracket: 1.5 thicknesses / 31^2, ~0.03 mm.
+_GRID = 32
+_REFINEMENTS = 2
+
+
+@jax.jit
+def _inside_margins(palate, P, margins):
+    """For each margin (M,): whether every median point (column 0) and every lateral point
+    (column 1) of the skeletons ``P`` (N, 10, 3) lies inside the palate shrunk by it."""
+    from ..geometry._penetration import _excess
+
+    def one(m):
+        virt = palate.virtual(m)
+        ex = _excess(virt, P)
+        return jnp.stack([jnp.all(ex[:, :4] <= _INSIDE_MM), jnp.all(ex[:, 4:] <= _INSIDE_MM)])
+
+    return jax.vmap(one)(margins)
 
 
 class SpeakerTargets:
@@ -112,6 +173,8 @@ class SpeakerTargets:
         self.neutral_params = ShapeParams.from_vector(jnp.asarray(self.neutral))
         self.fallbacks: list[str] = []
         self._cache: dict[tuple, np.ndarray] = {}
+        # vowel targets by their bytes -> (the speaker's pose name or "", chart position)
+        self._contexts: dict[bytes, tuple[str, tuple[float, float]]] = {}
 
     # -- rows <-> parameters ----------------------------------------------------------
     @property
@@ -138,6 +201,8 @@ class SpeakerTargets:
             else:
                 row = self.space.vector(*vowel_coordinates(phoneme, part))
             self._cache[key] = self.flat(row)[0]
+            self._contexts[self._cache[key].tobytes()] = (context_label(phoneme, part),
+                                                          vowel_coordinates(phoneme, part))
         return self._cache[key]
 
     # -- consonants -------------------------------------------------------------------
@@ -168,25 +233,98 @@ class SpeakerTargets:
         return [self.speaker.pose(p) for p, (pl, _) in CONSONANT_PLACES.items()
                 if pl == place and p in self.speaker]
 
+    def _body(self, phoneme: str, ctx_row: np.ndarray | None) -> tuple[np.ndarray, float]:
+        d = self.deformability(phoneme) if ctx_row is not None else 0.0
+        ctx = self.neutral_row if ctx_row is None else ctx_row
+        return self.neutral_row + d * (ctx - self.neutral_row), d
+
     def consonant(self, phoneme: str, context: np.ndarray | None = None) -> np.ndarray:
         """Target vector of a consonant whose vowel context is ``context`` (or none)."""
         place, gap = CONSONANT_PLACES[phoneme]
-        d = self.deformability(phoneme) if context is not None else 0.0
-        ctx = self.neutral_row if context is None else self.rows(context)[0]
-        body = self.neutral_row + d * (ctx - self.neutral_row)
+        body, d = self._body(phoneme, None if context is None else self.rows(context)[0])
         key = ("C", place, gap, tuple(np.round(body, 9)))
         if key in self._cache:
             return self._cache[key]
         pose = self._rest_pose_of(phoneme, place, gap)
         if d > 0 and np.max(np.abs(body - self.neutral_row)) > 1e-9:
-            result = solve_constriction_from(self.speaker, place, row_pose(body), gap,
-                                             [pose, *self._place_poses(place)])
-            if result.converged:
-                pose = result.pose
-            else:
-                self.fallbacks.append(f"{phoneme} in context ({result.message})")
+            pose = self._in_context(phoneme, place, gap, body, context, pose)
         self._cache[key] = self.flat(pose_row(pose))[0]
         return self._cache[key]
+
+    def _in_context(self, phoneme: str, place: str, gap: float, body: np.ndarray,
+                    context: np.ndarray, rest: Pose) -> Pose:
+        """The constriction on ``body``: from the speaker's context table when it has one
+        (exact for its vowels, interpolated over the vowel chart and checked for others),
+        else solved."""
+        table = self._table_space(place, gap)
+        found = self._contexts.get(np.asarray(context, dtype=float).tobytes())
+        start = None
+        if found is not None:
+            entry = context_pose_name(place, gap, found[0])
+            if entry in self.speaker and self._default_deformability():
+                return self.speaker.pose(entry)
+        if table is not None and found is not None:
+            candidate = row_pose(table.vector(*found[1]))
+            checked = check_constriction(self.speaker, place, gap, candidate)
+            if checked is not None:
+                return checked
+            start = candidate
+        starts = [p for p in (start, rest) if p is not None] + self._place_poses(place)[:1]
+        result = solve_constriction_from(self.speaker, place, row_pose(body), gap, starts)
+        if result.converged:
+            return result.pose
+        self.fallbacks.append(f"{phoneme} in context ({result.message})")
+        return rest
+
+    def _table_space(self, place: str, gap: float) -> VowelSpace | None:
+        """The speaker's constrictions at ``place`` on its vowels, as a vowel space (``None``
+        when the speaker has no complete table, or the config's deformability is not the one
+        the table was made with)."""
+        key = ("table", place, gap)
+        if key not in self._cache:
+            names = [context_pose_name(place, gap, v) for v in self.vowel_names]
+            self._cache[key] = (VowelSpace({v: pose_row(self.speaker.pose(n)) for v, n in
+                                            zip(self.vowel_names, names, strict=True)})
+                                if self._default_deformability()
+                                and all(n in self.speaker for n in names) else None)
+        return self._cache[key]
+
+    def _default_deformability(self) -> bool:
+        """Whether the config's deformabilities are those a context table is made with."""
+        return (dict(self.config.tongue_deformability)
+                == dict(CoarticulationConfig().tongue_deformability))
+
+    def contexts(self) -> list[tuple[str, str]]:
+        """Every vowel context of the inventory: ``(phoneme, part)``, a diphthong's nucleus
+        and glide separately."""
+        out = []
+        for name, p in INVENTORY.items():
+            if p.is_vowel:
+                out += [(name, "nucleus"), (name, "glide")] if p.kind == "diphthong" \
+                    else [(name, "")]
+        return out
+
+    def context_table(self) -> dict[str, Pose]:
+        """The constriction of every place and gap of :data:`CONSONANT_PLACES` on every vowel
+        context of the inventory (:meth:`contexts`; its body moved by the place's
+        deformability), by :func:`context_pose_name`: what :meth:`consonant` looks up instead
+        of solving.  A constriction that misses is left out (the pipeline then interpolates
+        or solves it when needed)."""
+        out: dict[str, Pose] = {}
+        combos = {}
+        for phoneme, (place, gap) in CONSONANT_PLACES.items():
+            combos.setdefault((place, gap), phoneme)
+        for (place, gap), phoneme in combos.items():
+            rest = self._rest_pose_of(phoneme, place, gap)
+            previous = None
+            for vowel, part in self.contexts():
+                body, _ = self._body(phoneme, self.rows(self.vowel(vowel, part))[0])
+                starts = [p for p in (rest, previous) if p is not None]
+                r = solve_constriction_from(self.speaker, place, row_pose(body), gap, starts)
+                if r.converged:
+                    name = context_pose_name(place, gap, context_label(vowel, part))
+                    out[name] = previous = r.pose
+        return out
 
     # -- any phoneme ------------------------------------------------------------------
     def target(self, phoneme: str, *, part: str = "",
@@ -211,31 +349,34 @@ class SpeakerTargets:
         thicknesses: pass 1's margins, so that it moves no frame whose skeleton is as far
         inside as the speaker's own shapes."""
         if "clearances" not in self._cache:
-            from ..geometry._penetration import _excess
             from ..model import skeleton
+            from ..speaker._rows import param_rows
 
             names = [n for n in self.speaker.names if n != "rest"]
-            rows = self.flat(np.stack([pose_row(self.speaker.pose(n)) for n in names]))
+            # the poses as stored (their widths are within ~1 % of the kept volume's)
+            rows = param_rows(self.anatomy, np.stack([pose_row(self.speaker.pose(n))
+                                                      for n in names]))
             P = skeleton(ShapeParams.from_vector(jnp.asarray(rows)))
             a = self.anatomy
-            top = 1.5 * float(a.rho / a.V0)
-
-            def inside(m: float, points: slice) -> bool:
-                ex = np.asarray(_excess(self.palate.virtual(m), P[:, points]))
-                return bool(np.all(ex <= _INSIDE_MM))
-
-            out = []
-            for points in (slice(0, 4), slice(4, 10)):
-                lo, hi = 0.0, top  # the largest margin that keeps every shape inside
-                if inside(hi, points):
-                    lo = hi
-                for _ in range(_BISECTIONS):
-                    if hi - lo < 0.01:
-                        break
-                    mid = 0.5 * (lo + hi)
-                    lo, hi = (mid, hi) if inside(mid, points) else (lo, mid)
-                out.append(lo)
-            self._cache["clearances"] = (out[0], out[1])
+            lo, hi = 0.0, 1.5 * float(a.rho / a.V0)
+            found = np.zeros(2)
+            bounds = np.array([[lo, hi], [lo, hi]])
+            for _ in range(_REFINEMENTS):  # a grid of margins, then a finer one in the bracket
+                out = []
+                for k in range(2):
+                    grid = np.linspace(bounds[k, 0], bounds[k, 1], _GRID)
+                    ok = np.asarray(_inside_margins(self.palate, P, jnp.asarray(grid)))[:, k]
+                    good = np.flatnonzero(ok)
+                    if good.size == 0:
+                        out.append((bounds[k, 0], bounds[k, 0]))
+                        continue
+                    i = int(good[-1]) if np.all(ok[: good[-1] + 1]) else int(
+                        np.flatnonzero(~ok)[0] - 1)
+                    i = max(i, 0)
+                    out.append((grid[i], grid[min(i + 1, _GRID - 1)]))
+                bounds = np.array(out)
+                found = bounds[:, 0]
+            self._cache["clearances"] = (float(found[0]), float(found[1]))
         return self._cache["clearances"]
 
     def info(self) -> Mapping[str, object]:

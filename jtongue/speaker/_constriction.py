@@ -364,7 +364,13 @@ def solve_constriction_from(speaker: Speaker, place: str, context: str | ShapePa
     constrictions: the same place in another context or another consonant of the place)
     until one converges; the first that converges, else the one closest to its gap."""
     best = None
+    tried: list[np.ndarray] = []
     for start in (None, *starts):
+        if start is not None:  # the same start twice solves the same problem twice
+            u = u_from_pose(start)
+            if any(np.allclose(u, t, rtol=0, atol=1e-9) for t in tried):
+                continue
+            tried.append(u)
         r = solve_constriction(speaker, place, context, gap_mm, start=start)
         if r.converged:
             return r

@@ -75,8 +75,9 @@ class Speaker:
     def pose(self, name: str) -> Pose:
         """The :class:`Pose` called ``name``."""
         if name not in self._poses:
+            shown = [n for n in self._poses if "@" not in n]  # not the context table
             raise InputError(f"speaker {self.name!r} has no pose {name!r}; it has "
-                             f"{', '.join(self._poses) or 'none'}")
+                             f"{', '.join(shown) or 'none'}")
         return self._poses[name]
 
     def params(self, name: str) -> ShapeParams:
