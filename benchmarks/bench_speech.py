@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 import _common  # noqa: F401  (jtongue.configure(): float64, as the tests run)
-from jtongue.coarticulation import coarticulate, default_targets, frame_times, plan
+from jtongue.coarticulation import coarticulate, default_speaker_targets, frame_times, plan
 from jtongue.speech import espeak_available, from_text
 
 TEXT = "The tongue moves quickly behind the teeth, then throws popcorn around the palate."
@@ -62,7 +62,11 @@ def main() -> None:
     first = coarticulate(tl, fps=FPS)
     t_cold = time.perf_counter() - t0
     n_frames = first.n_frames
-    consonant_solves = sum(1 for k in default_targets()._cache if k[0] == "C")
+    # consonant targets of the bundled speaker made on the cold call (each a table look-up,
+    # an interpolation or a constriction solve; the fallbacks are solves that missed)
+    targets = default_speaker_targets()
+    consonant_solves = sum(1 for k in targets._cache if k[0] == "C")
+    fallbacks = len(targets.fallbacks)
 
     key_times, values = _baseline_keys(tl)
     frames = frame_times(tl.duration, FPS)
@@ -81,7 +85,8 @@ def main() -> None:
         rows.append(("text -> timeline + audio, espeak-ng",
                      _time(lambda: from_text(TEXT, backend="espeak"), repeats=5)))
     print(f"utterance: {tl.duration:.2f} s, {len(tl)} segments, {n_frames} frames at "
-          f"{FPS:g} fps; {consonant_solves} consonant contact solves on the cold call; first "
+          f"{FPS:g} fps; {consonant_solves} consonant targets made on the cold call "
+          f"({fallbacks} fallbacks); first "
           f"dictionary load {t_timeline * 1e3:.0f} ms")
     print(f"{'step':<40} {'time (ms)':>10} {'x baseline':>11} {'x real time':>12}")
     for name, t in rows:

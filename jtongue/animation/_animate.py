@@ -321,6 +321,8 @@ SPEAKER_MARGIN_PER_OFFSET = 1.0
 #: after pass 1 is moved rigidly out of it (:func:`jtongue.speaker._rows.clear_palate`):
 #: contact is a section within this of the palate.
 CONTACT_TOLERANCE_MM = 0.1
+#: Rounds of pass 1, volume and clearing (they settle in one or two).
+_SETTLE_ROUNDS = 3
 
 
 def _speaker_info(tracks: Tracks) -> dict | None:
@@ -430,13 +432,23 @@ def animate(source: Tracks | Timeline, *, fps: float | None = None, model: str =
         else:
             rest = check_positive("rest_volume_mm3", rest_volume_mm3)
         volume_mode = "V0"
+    cleared: list[int] = []
     if who is not None:
-        from ..speaker._rows import clear_palate
+        from ..speaker._rows import clear_palate, keep_volume as keep_rows_volume
 
-        params, shift, _ = clear_palate(params, palate, CONTACT_TOLERANCE_MM)
-        cleared = [int(k) for k in np.flatnonzero(np.any(np.abs(shift) > 0, axis=1))]
-    else:
-        cleared = []
+        # The clearing moves a frame rigidly, which pass 1 may then see closer to the palate
+        # elsewhere: the three run again on the frames that moved, until none does (a fixed
+        # point, so that animating the written tracks again changes nothing).
+        for _ in range(_SETTLE_ROUNDS):
+            params, shift, _ = clear_palate(params, palate, CONTACT_TOLERANCE_MM)
+            moved = np.any(np.abs(shift) > 0, axis=1)
+            cleared = sorted(set(cleared) | {int(k) for k in np.flatnonzero(moved)})
+            again = pass1(params, palate, margin=margin, lateral_margin=lateral_margin)
+            if not again.changed.any():
+                break
+            params = again.params
+            if volume_mode == "widths":
+                params = keep_rows_volume(params, float(who["volume_estimate_mm3"]))[0]
     ends = np.array([s.end for s in tracks.timeline])
     segments = np.minimum(np.searchsorted(ends, times, side="right"), len(ends) - 1)
     info = {"resampled": not same,

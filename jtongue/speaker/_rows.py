@@ -34,9 +34,12 @@ _WIDTHS = [_I[f"l{k}"] for k in range(4, 10)]
 #: Batches of frames are padded to powers of two from this size (one compile serves every
 #: short utterance).
 ROW_BUCKET = 64
-#: Secant steps of :func:`keep_volume`; the estimate is nearly linear in the width factor, so
-#: three steps leave ~1e-6 relative error.
-_SECANT_STEPS = 4
+#: Secant steps of :func:`keep_volume` after the proportional guess: the estimate is nearly
+#: linear in the width factor, so two leave ~2e-7 relative error (one: up to ~1.2e-4, above
+#: :data:`VOLUME_RTOL`, so keeping the volume twice would change a row again).
+_SECANT_STEPS = 2
+#: Relative volume error below which a row counts as kept (and is left unchanged).
+VOLUME_RTOL = 1e-4
 
 
 def pose_rows(anatomy: Anatomy, params: Any) -> np.ndarray:
@@ -96,9 +99,13 @@ def _estimate(vec: jnp.ndarray, factor: jnp.ndarray) -> jnp.ndarray:
 def _width_factors_traced(vecs: jnp.ndarray, target: jnp.ndarray
                           ) -> tuple[jnp.ndarray, jnp.ndarray]:
     def one(vec):
-        c0, c1 = jnp.ones(()), jnp.asarray(1.02)
-        e0, e1 = _estimate(vec, c0), _estimate(vec, c1)
+        # the estimate is nearly proportional to the width factor: that guess, then secants
+        c0 = jnp.ones(())
+        e0 = _estimate(vec, c0)
         first = e0
+        c1 = jnp.clip(target / jnp.maximum(e0, 1e-12), 0.5, 2.0)
+        c1 = jnp.where(jnp.abs(c1 - 1.0) > 1e-12, c1, 1.0 + 1e-6)
+        e1 = _estimate(vec, c1)
         for _ in range(_SECANT_STEPS):
             # secant slope; where the last two factors agree (converged), the slope of a
             # volume proportional to the widths, which leaves a converged factor where it is
@@ -108,8 +115,9 @@ def _width_factors_traced(vecs: jnp.ndarray, target: jnp.ndarray
             c2 = jnp.clip(c1 + (target - e1) / slope, 0.5, 2.0)
             c0, e0, c1 = c1, e1, c2
             e1 = _estimate(vec, c1)
-        # a row already at the volume is left exactly as it is
-        kept = jnp.abs(first / target - 1.0) < 1e-9
+        # a row already at the volume (to the solve's own accuracy) is left exactly as it is,
+        # so that keeping the volume twice changes nothing
+        kept = jnp.abs(first / target - 1.0) < VOLUME_RTOL
         return jnp.where(kept, 1.0, c1), jnp.where(kept, first, e1)
 
     return jax.vmap(one)(vecs)
