@@ -201,6 +201,25 @@ def _lip_ramps(gestures: list[Gesture], config: CoarticulationConfig):
     return Ramps(np.zeros(c), delta, start, duration), early
 
 
+def _tongue_windows(gestures: list[Gesture], config: CoarticulationConfig):
+    """``(gesture, window start, time available, previous hold's end)`` for every gesture with
+    a tongue target: it moves from the end of the previous target's hold, or
+    ``tongue_lead_s`` before its own hold if later; after a run of segments without a target
+    (/be/) it starts with the run."""
+    hold_end_prev = -math.inf
+    run_start: float | None = None  # start of the current run of gestures without a target
+    for g in gestures:
+        if g.tongue is None:
+            if run_start is None:
+                run_start = g.start
+            continue
+        onset = g.hold[0] - config.tongue_lead_s if run_start is None else run_start
+        window_start = max(onset, hold_end_prev)
+        yield g, window_start, max(g.hold[0] - window_start, 1e-4), hold_end_prev
+        hold_end_prev = g.hold[1]
+        run_start = None
+
+
 def _tongue_ramps(gestures: list[Gesture], targets: TongueTargets,
                   config: CoarticulationConfig) -> Ramps:
     """Tongue ramps: the 23 pose/form channels, then the 8 coordinates of vl0..vl3.
@@ -216,18 +235,8 @@ def _tongue_ramps(gestures: list[Gesture], targets: TongueTargets,
     is_pose = np.array([g in POSE_GROUPS for g in _GROUP_OF_FIELD])
     reached = to_pose_form(targets.neutral)  # what the tongue actually reached last
     reached_pts = chain_points(targets.neutral).ravel()
-    hold_end_prev = -math.inf
-    run_start: float | None = None  # start of the current run of gestures without a target
     deltas, starts, durations = [], [], []
-    for g in gestures:
-        if g.tongue is None:
-            if run_start is None:
-                run_start = g.start
-            continue
-        # /be/: after a run of segments without a target the gesture starts with the run
-        onset = g.hold[0] - config.tongue_lead_s if run_start is None else run_start
-        window_start = max(onset, hold_end_prev)
-        available = max(g.hold[0] - window_start, 1e-4)
+    for g, window_start, available, hold_end_prev in _tongue_windows(gestures, config):
         # Lindblom-style undershoot: the pose covers 1 - exp(-T/tau) of the way, the form
         # (curvature, compression) is always reached.  T is the segment's own duration (the
         # variable of Lindblom's law, which halves at double rate), or the time since the
@@ -247,8 +256,6 @@ def _tongue_ramps(gestures: list[Gesture], targets: TongueTargets,
         durations.append(channel_time * min(1.0, available / channel_time.max()))
         deltas.append(np.concatenate([effective - reached, effective_pts - reached_pts]))
         reached, reached_pts = effective, effective_pts
-        hold_end_prev = g.hold[1]
-        run_start = None
 
     def as_array(rows: list[np.ndarray]) -> np.ndarray:
         return np.stack(rows) if rows else np.zeros((0, channel_time.size))
@@ -282,17 +289,8 @@ def _pose_ramps(gestures: list[Gesture], targets, config: CoarticulationConfig,
     """Tongue ramps of a speaker's targets in pose rows (see the module notes)."""
     channel_time = np.asarray(config.tongue_point_s, dtype=float)[_POSE_POINT]
     reached = targets.neutral_row.copy()
-    hold_end_prev = -math.inf
-    run_start: float | None = None
     deltas, starts, durations = [], [], []
-    for g in gestures:
-        if g.tongue is None:
-            if run_start is None:
-                run_start = g.start
-            continue
-        onset = g.hold[0] - config.tongue_lead_s if run_start is None else run_start
-        window_start = max(onset, hold_end_prev)
-        available = max(g.hold[0] - window_start, 1e-4)
+    for g, window_start, available, _ in _tongue_windows(gestures, config):
         target = targets.rows(g.tongue)[0]
         q = 1.0
         if g.is_vowel:
@@ -302,8 +300,6 @@ def _pose_ramps(gestures: list[Gesture], targets, config: CoarticulationConfig,
         durations.append(channel_time * min(1.0, available / channel_time.max()))
         deltas.append(effective - reached)
         reached = effective
-        hold_end_prev = g.hold[1]
-        run_start = None
 
     def as_array(rows: list[np.ndarray]) -> np.ndarray:
         return np.stack(rows) if rows else np.zeros((0, channel_time.size))

@@ -38,7 +38,7 @@ from ..speaker import CONSONANT_PLACES, Pose, Speaker, solve_constriction_from
 from ..speaker._rows import clip_rows, param_rows, pose_rows
 from ..speech import INVENTORY
 from ._config import CoarticulationConfig
-from ._tongue import VowelSpace, vowel_coordinates
+from ._tongue import PhonemeTargets, VowelSpace, vowel_coordinates
 
 
 def pose_row(pose: Pose) -> np.ndarray:
@@ -120,7 +120,7 @@ def _inside_margins(palate, P, margins):
     return jax.vmap(one)(margins)
 
 
-class SpeakerTargets:
+class SpeakerTargets(PhonemeTargets):
     """Per-phoneme tongue targets of one :class:`~jtongue.Speaker` (see the module notes).
 
     Parameters
@@ -326,22 +326,6 @@ class SpeakerTargets:
                     out[name] = previous = r.pose
         return out
 
-    # -- any phoneme ------------------------------------------------------------------
-    def target(self, phoneme: str, *, part: str = "",
-               context: np.ndarray | None = None) -> np.ndarray | None:
-        """Target vector (FIELDS order) of a phoneme, or ``None`` if it has no tongue target."""
-        if phoneme not in INVENTORY:
-            raise InputError(f"unknown phoneme {phoneme!r}")
-        if not self.has_target(phoneme):
-            return None
-        if INVENTORY[phoneme].is_vowel:
-            return self.vowel(phoneme, part)
-        return self.consonant(phoneme, context)
-
-    def params(self, phoneme: str, **kwargs) -> ShapeParams | None:
-        """:meth:`target` as :class:`ShapeParams`."""
-        v = self.target(phoneme, **kwargs)
-        return None if v is None else ShapeParams.from_vector(jnp.asarray(v))
 
     def clearances(self) -> tuple[float, float]:
         """The largest virtual-palate margins (mm) that hold the median and the lateral

@@ -487,7 +487,28 @@ def _median_xy(vector: jnp.ndarray) -> jnp.ndarray:
 
 
 # ---------------------------------------------------------------------- the targets
-class TongueTargets:
+class PhonemeTargets:
+    """What both kinds of tongue targets share: a target per phoneme from their
+    ``has_target``, ``vowel`` and ``consonant``."""
+
+    def target(self, phoneme: str, *, part: str = "",
+               context: np.ndarray | None = None) -> np.ndarray | None:
+        """Target vector (FIELDS order) of a phoneme, or ``None`` if it has no tongue target."""
+        if phoneme not in INVENTORY:
+            raise InputError(f"unknown phoneme {phoneme!r}")
+        if not self.has_target(phoneme):
+            return None
+        if INVENTORY[phoneme].is_vowel:
+            return self.vowel(phoneme, part)
+        return self.consonant(phoneme, context)
+
+    def params(self, phoneme: str, **kwargs) -> ShapeParams | None:
+        """:meth:`target` as :class:`ShapeParams`."""
+        v = self.target(phoneme, **kwargs)
+        return None if v is None else ShapeParams.from_vector(jnp.asarray(v))
+
+
+class TongueTargets(PhonemeTargets):
     """Per-phoneme tongue targets for a palate and a configuration.
 
     Parameters
@@ -569,22 +590,6 @@ class TongueTargets:
         self._cache[key] = target
         return target
 
-    # -- any phoneme ------------------------------------------------------------------
-    def target(self, phoneme: str, *, part: str = "",
-               context: np.ndarray | None = None) -> np.ndarray | None:
-        """Target vector (FIELDS order) of a phoneme, or ``None`` if it has no tongue target."""
-        if phoneme not in INVENTORY:
-            raise InputError(f"unknown phoneme {phoneme!r}")
-        if not self.has_target(phoneme):
-            return None
-        if INVENTORY[phoneme].is_vowel:
-            return self.vowel(phoneme, part)
-        return self.consonant(phoneme, context)
-
-    def params(self, phoneme: str, **kwargs) -> ShapeParams | None:
-        """:meth:`target` as :class:`ShapeParams`."""
-        v = self.target(phoneme, **kwargs)
-        return None if v is None else ShapeParams.from_vector(jnp.asarray(v))
 
 
 @lru_cache(maxsize=4)
