@@ -278,8 +278,9 @@ def test_doubling_the_rate_lowers_vowel_displacement_and_keeps_curvature_at_targ
     assert r1 < 1.2 and r2 > 1.6
     # at the reference rate every vowel is its target at its key time (the speaker's pose) ...
     assert miss1.max() <= 0.3
-    # ... at double rate its placement covers L(T) / L(2T) of the way (73-92 % for vowels of
-    # 30-75 ms, CoarticulationConfig.tongue_undershoot_tau_s): measured on the median points
+    # ... at double rate its placement covers L(T) / L(T r / fast_rate) of the way (83-94 %
+    # for vowels of 30-75 ms, CoarticulationConfig.tongue_undershoot_tau_s): measured on the
+    # median points
     assert np.median(miss2) > 0.3
     assert 0.6 < np.median(cover2) < 0.97
     # the form is always reached: the bends at the key-frames are the same

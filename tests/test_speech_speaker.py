@@ -219,3 +219,24 @@ def test_speech_cli_reads_an_htk_label_file_with_a_speaker(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "bad.json" in err
     assert not out2.exists()
+
+
+def test_another_sentence_keeps_its_vowels_and_contacts():
+    """A sentence at about the reference rate (relative rate 1.03): its vowel holds are its
+    targets and its stops touch their places, as for the utterance above."""
+    tl = from_text("The tongue moves quickly between the teeth and the palate, then it rests.",
+                   backend="cmudict").timeline
+    a = animate(coarticulate(tl, fps=30.0))
+    stops = 0
+    for kf in a.tracks.keyframes:
+        if kf.tongue_target is None:
+            continue
+        section = _section(a.params_at([kf.time])[0])
+        if jtongue.speech.INVENTORY[kf.phoneme].is_vowel:
+            assert _section_distance(section, _section(kf.tongue_target)) <= 0.3, kf.phoneme
+        elif kf.phoneme in STOPS:
+            pts = place_points(a.palate, CONSONANT_PLACES[kf.phoneme][0])
+            assert float(np.min(nearest_on_polyline(pts, section)[0])) <= 0.3, kf.phoneme
+            assert float(np.max(midsagittal_excess(a.palate, section))) <= 0.3, kf.phoneme
+            stops += 1
+    assert stops >= 10

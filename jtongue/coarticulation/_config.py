@@ -139,11 +139,12 @@ class CoarticulationConfig:
         proposal.  At 30 ms a vowel of
         normal duration (90-150 ms at the reference rate) covers 95-99 % of the way, at double
         rate (45-75 ms) 78-92 %.  The form (lengths, turning angles) is always reached.
-        Speaker targets (:class:`~jtongue.coarticulation.SpeakerTargets`): a vowel of duration
-        ``T`` at relative rate ``r > 1`` covers ``L(T) / L(r T)`` of the way in its placement
-        (tip and orientation), ``L(T) = 1 - exp(-T / tau)``: Lindblom's law relative to the
-        same vowel at the reference rate, where it is the speaker's pose; at ``tau`` = 30 ms a
-        vowel of 60-150 ms at the reference rate covers 73-92 % at double rate (proposal).
+        Speaker targets (:class:`~jtongue.coarticulation.SpeakerTargets`): up to
+        ``fast_rate`` a vowel reaches the speaker's pose; at a relative rate ``r`` above it a
+        vowel of duration ``T`` covers ``L(T) / L(T r / fast_rate)`` of the way in its
+        placement (tip and orientation), ``L(T) = 1 - exp(-T / tau)``: Lindblom's law
+        relative to the same vowel at the fast-rate threshold.  At ``tau`` = 30 ms and double
+        rate (``r / fast_rate`` = 1.43), vowels of 30-75 ms cover 83-94 % (proposal).
 
     Speech rate and prosody
     -----------------------

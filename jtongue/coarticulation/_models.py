@@ -265,15 +265,18 @@ def _tongue_ramps(gestures: list[Gesture], targets: TongueTargets,
 
 
 def _reach(duration: float, relative_rate: float, config: CoarticulationConfig) -> float:
-    """Fraction of the way a speaker's vowel covers in its placement (see the module notes):
-    Lindblom's law ``L(T) = 1 - exp(-T / tau)`` of its duration ``T`` relative to the same
-    vowel at the reference rate, ``L(T) / L(T r)`` for a relative rate ``r > 1``; 1 at the
-    reference rate and slower, where the speaker's poses were measured."""
-    if relative_rate <= 1.0:
+    """Fraction of the way a speaker's vowel covers in its placement (see the module notes).
+
+    Throughout the normal range of rates (up to ``config.fast_rate``, where the fast lip
+    cluster begins) a vowel reaches the speaker's pose.  Faster, Lindblom's law
+    ``L(T) = 1 - exp(-T / tau)`` of its duration ``T``, relative to the same vowel at the
+    fast-rate threshold: ``L(T) / L(T r / fast_rate)`` (1 at the threshold, continuous)."""
+    excess = relative_rate / config.fast_rate
+    if excess <= 1.0:
         return 1.0
     tau = config.tongue_undershoot_tau_s
     t = max(duration, 1e-4)
-    return (1.0 - math.exp(-t / tau)) / (1.0 - math.exp(-t * relative_rate / tau))
+    return (1.0 - math.exp(-t / tau)) / (1.0 - math.exp(-t * excess / tau))
 
 
 #: Pose-row channels (x0 y0 a1 a2 a3 s1 s2 s3 w) by the median point whose timing they follow:
