@@ -24,9 +24,13 @@ SUBCOMMAND_MODULES = (
     "jtongue.cli._mesh",
     "data_synthetic._cli",
     "fitting._cli",
+    "fitting._convert_cli",
     "fitting._speaker_cli",
+    "fitting._corpus_cli",
     "jtongue.cli._speech",
     "jtongue.cli._animate",
+    "jtongue.cli._blendshapes",
+    "jtongue.cli._acoustics",
     "jtongue.cli._edit",
 )
 
