@@ -20,7 +20,7 @@ from jtongue.model import ShapeParams
 from . import _policy
 from ._batch import fit_batch
 from ._cache import run
-from ._contour import prepare_contour
+from ._contour import MIN_POINTS, prepare_contour
 from ._init import initial_params
 from ._policy import Stage, Track
 from ._problem import (
@@ -78,7 +78,7 @@ def initial_pose(contour_mm, *, base: ShapeParams | None = None,
 def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
                 palate: Palate | None = None, solver: str = "levenberg-marquardt", *,
                 tip: str = "auto", prior_weight: float = PRIOR_WEIGHT, max_steps: int = 256,
-                name: str = "contour") -> FitResult:
+                name: str = "contour", check_orientation: bool = True) -> FitResult:
     """Fit :class:`~jtongue.ShapeParams` to a midsagittal tongue contour.
 
     Parameters
@@ -105,6 +105,10 @@ def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
         Weight of the prior towards the neutral tongue (per scaled unit of deviation).  The
         default is weak enough not to bias what the contour determines (noiseless fits recover
         parameters to 1e-4); larger values keep poorly determined shapes closer to neutral.
+    check_orientation : bool
+        Refuse a contour that looks mirrored (tip to the left, :func:`fitting.orient_contour`
+        flips it); with a palate, warn (and add to ``notes``) when the fitted tongue leaves
+        the palate's frame (:func:`fitting._orient.palate_frame_notes`).
 
     Returns
     -------
@@ -130,6 +134,8 @@ def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
     """
     free, palate = _checked_options(init, free, palate, solver, tip, max_steps)
     check_prior_weight(prior_weight)
+    if check_orientation:
+        _check_orientation(contour_mm, name)
     contour = prepare_contour(contour_mm, name=name)
     track = Track(contour, tip, init)
     # initial poses from the contour keep the default (symmetric) lateral fields
@@ -154,14 +160,17 @@ def fit_contour(contour_mm, init: ShapeParams | None = None, free=None,
                                       strict=True):
             track.record(stage, solve(stage, pose, alt))
         todo = track.next(set(todo), together=False)
-    return track.result()
+    result = track.result()
+    if check_orientation and palate is not None:
+        _frame_notes([result], palate, [name])
+    return result
 
 
 @float64
 def fit_contours(batch, init: ShapeParams | None = None, free=None,
                  palate: Palate | None = None, solver: str = "levenberg-marquardt", *,
                  tip: str = "auto", max_steps: int = 256, progress: bool = False,
-                 workers: int = 1) -> list[FitResult]:
+                 workers: int = 1, check_orientation: bool = True) -> list[FitResult]:
     """Fit many contours at once (an ultrasound sequence) with ``jax.vmap``.
 
     Parameters
@@ -174,14 +183,20 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
         Show a progress bar while the batch is prepared and solved.
     workers : int
         Number of CPU processes that solve the batch (default 1: this process).  With more,
-        the batch is split into contiguous shares that worker processes fit, each with one
+        the batch is split into contiguous shares that the worker processes of an embedded
+        Dask ``LocalCluster`` fit (the engine of :func:`fitting.fit_corpus`), each with one
         XLA thread, and the results are gathered in order; they equal those of one process to
         rounding.  A fit program gains little from a second core, so one worker per core is
         the fastest setting for long batches (on 2 cores: 1.3x one process on 64 contours,
-        docs/fitting.md).  The workers are started on first use (a few seconds: each imports
-        JAX and loads the compiled programs from the persistent cache), kept for later calls
-        and stopped when this process exits or :func:`close_workers` is called.  They always
-        run on the CPU.
+        docs/fitting.md).  The cluster is started on first use (several seconds: each worker
+        imports JAX and loads the compiled programs from the persistent cache), kept for
+        later calls (scaled to another ``workers``) and closed when this process exits or
+        :func:`close_workers` is called.  A worker that dies is restarted and its share
+        fitted again elsewhere (:class:`fitting._workers.WorkerError` when Dask gives up on
+        it).  The workers always run on the CPU.  As with ``multiprocessing``, a script must
+        call this under ``if __name__ == "__main__":``.
+    check_orientation : bool
+        As :func:`fit_contour`, for every contour.
 
     Returns
     -------
@@ -212,6 +227,9 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
     batch = list(batch)
     if not batch:
         raise InputError("batch: no contours given")
+    if check_orientation:
+        for i, c in enumerate(batch):
+            _check_orientation(c, f"contour {i}")
     options = dict(init=init, free=free, palate=palate, solver=solver, tip=tip,
                    max_steps=max_steps)
     t0 = time.perf_counter()
@@ -224,4 +242,32 @@ def fit_contours(batch, init: ShapeParams | None = None, free=None,
     seconds = (time.perf_counter() - t0) / len(batch)
     for r in results:
         r.seconds = seconds
+    if check_orientation and palate is not None:
+        _frame_notes(results, palate, [f"contour {i}" for i in range(len(results))])
     return results
+
+
+def _check_orientation(contour_mm, source: str) -> None:
+    from ._orient import check_orientation
+
+    try:
+        points = np.asarray(contour_mm, dtype=float)
+    except (TypeError, ValueError):
+        return  # prepare_contour names what is wrong
+    # a contour that cannot be fitted anyway (too short, not finite) is named by
+    # prepare_contour for what is wrong with it, not for its direction
+    if points.ndim == 2 and points.shape[1] == 2 and len(points) >= MIN_POINTS \
+            and np.all(np.isfinite(points)):
+        check_orientation(points, source)
+
+
+def _frame_notes(results: list[FitResult], palate: Palate, names: list[str]) -> None:
+    """Warn (and note on the result) where a fitted tongue left the palate's frame."""
+    import warnings
+
+    from ._orient import palate_frame_notes
+
+    for r, n in zip(results, names, strict=True):
+        for note in palate_frame_notes(r.model_contour_mm, palate, r.target_mm):
+            r.notes.append(note)
+            warnings.warn(f"{n}: {note}", UserWarning, stacklevel=3)

@@ -65,6 +65,12 @@ class FitResult:
         contour ends) or not (model points past the anterior end are not pulled on).  With
         ``tip="auto"`` a fit that ended well above the noise is solved again with the other
         tip hypothesis (see :data:`TIP_SWITCH_FACTOR`).
+    outline_std_mm : (K,) array
+        Of a sensor fit (:func:`fit_points`): the standard deviation (mm) of each point of
+        ``model_contour_mm`` along the outline's normal (empty for contour fits).
+    notes : list of str
+        Warnings about the result that do not make it fail (e.g. a tongue outside the
+        palate's frame); each is also issued with :func:`warnings.warn`.
     """
 
     params: ShapeParams
@@ -86,6 +92,8 @@ class FitResult:
     noise_mm: float = math.nan
     starts: int = 1
     tip_visible: bool = True
+    outline_std_mm: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    notes: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (what ``jtongue fit --json`` prints)."""
@@ -104,6 +112,9 @@ class FitResult:
             "std": {k: (v if math.isfinite(v) else None) for k, v in self.std.items()},
             "singular_values": self.singular_values.tolist(),
             "model_contour_mm": self.model_contour_mm.tolist(),
+            **({"outline_std_mm": self.outline_std_mm.tolist()}
+               if len(self.outline_std_mm) else {}),
+            "notes": list(self.notes),
         }
 
 

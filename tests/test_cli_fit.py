@@ -34,14 +34,13 @@ def test_fit_command_fits_a_sequence_with_a_frame_column(tmp_path, capsys, conto
     np.savetxt(path, seq, delimiter=",", header="x_mm,y_mm,frame", comments="")
     assert main(["fit", str(path), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert sorted(doc) == ["0", "1", "2"]
-    x0 = [doc[k]["params"]["x0"] for k in ("0", "1", "2")]
+    assert isinstance(doc, list) and [d["frame"] for d in doc] == ["0", "1", "2"]
+    x0 = [d["params"]["x0"] for d in doc]
     np.testing.assert_allclose(np.diff(x0), 1.0, atol=0.01)
     # the same fits from two worker processes
     assert main(["fit", str(path), "--json", "--workers", "2"]) == 0
     doc2 = json.loads(capsys.readouterr().out)
-    np.testing.assert_allclose([doc2[k]["params"]["x0"] for k in ("0", "1", "2")], x0,
-                               rtol=1e-9)
+    np.testing.assert_allclose([d["params"]["x0"] for d in doc2], x0, rtol=1e-9)
     with pytest.raises(SystemExit) as e:
         main(["fit", str(path), "--workers", "0"])
     assert e.value.code == 2
@@ -64,7 +63,7 @@ def test_fit_command_takes_the_tip_mode_and_says_when_the_tip_is_not_in_the_cont
 
 @pytest.mark.parametrize(
     "content, message",
-    [("x,y\n1,2\n", "x_mm,y_mm"), ("x_mm,y_mm\n1,2\n3,4\n", "at least 10"),
+    [("a,b\n1,2\n", "x_mm,y_mm"), ("x_mm,y_mm\n1,2\n3,4\n", "at least 10"),
      ("x_mm,y_mm\n1,abc\n", "line 2"), ("", "empty")],
 )
 def test_bad_contour_files_exit_2_and_write_nothing(tmp_path, capsys, content, message):
