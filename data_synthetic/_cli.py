@@ -32,7 +32,15 @@ def register(subparsers) -> None:
     )
     dig.add_argument("image", help="PNG/JPEG image of the contour")
     dig.add_argument("--calibration", help="calibration JSON (mm_per_px, origin_px, ...)")
-    dig.add_argument("--curve", type=int, help="curve index (1-7 on the figure-4 overlay)")
+    dig.add_argument("--calibrate", action="append", metavar="PX,PY=MMX,MMY",
+                     help="a known point: pixel column,row = x,y in mm; two or more replace "
+                          "the sidecar (2: similarity, 3+: least-squares affine). Without "
+                          "a sidecar or points the axis ticks are read")
+    dig.add_argument("--curve", type=int, help="curve index (1-7 on the figure-4 overlay; "
+                                                "else the K-th candidate, longest first)")
+    dig.add_argument("--color", help="colour of the curve (e.g. red, '#0030ff', k)")
+    dig.add_argument("--style", choices=("solid", "dashed", "dotted", "dashdot"),
+                     help="line style of the curve")
     dig.add_argument("--spacing-mm", type=float, default=0.5, help="point spacing (mm)")
     dig.add_argument("--out", required=True, help="output CSV path")
     dig.set_defaults(func=_digitize)
@@ -50,10 +58,17 @@ def _synth(args: argparse.Namespace) -> int:
 def _digitize(args: argparse.Namespace) -> int:
     from jtongue._io import write_text_atomic
 
+    from .calibration import calibration_from_cli
     from .digitize import trace
     from .outlines import arc_length
 
-    result = trace(args.image, args.calibration, args.curve, spacing_mm=args.spacing_mm)
+    if args.calibrate and args.calibration:
+        from jtongue import InputError
+
+        raise InputError("give either --calibration FILE or --calibrate points, not both")
+    cal = calibration_from_cli(args.calibrate) if args.calibrate else args.calibration
+    result = trace(args.image, cal, args.curve, color=args.color, style=args.style,
+                   spacing_mm=args.spacing_mm)
     rows = "".join(f"{x:.4f},{y:.4f}\n" for x, y in result.points_mm)
     write_text_atomic(args.out, "x_mm,y_mm\n" + rows)
     pts = result.points_mm

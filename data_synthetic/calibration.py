@@ -140,6 +140,36 @@ class Calibration:
             raise InputError(f"calibration file {path}: not valid JSON ({exc})") from exc
         return cls.from_mapping(doc, source=str(path))
 
+    @classmethod
+    def from_points(cls, points: Any, *, source: str = "calibration points",
+                    tip_direction: Any = None) -> Calibration:
+        """Calibration from known points ``(px, py, mm_x, mm_y)``.
+
+    ``px, py`` are pixel coordinates (``[col, row]``, pixel centres at integers, rows down),
+    ``mm_x, mm_y`` the same points in mm (y up).  Two points give a similarity (rotation, one
+    scale for both axes, the row flip): exact for a figure drawn to scale, rotated or not.
+    Three or more give the least-squares affine map (separate x and y scales, shear): use it
+    when the axes are not to scale; the points must not lie on one line.
+
+    Parameters
+    ----------
+    points : sequence of (px, py, mm_x, mm_y)
+    source : str
+        Name used in messages.
+    tip_direction : (2,), optional
+        As in the sidecar (default ``[1, 0]``).
+
+    Returns
+    -------
+    Calibration
+
+    Raises
+    ------
+    InputError
+        Fewer than 2 points, coinciding points, collinear points (3 or more).
+    """
+        return _from_points(cls, points, source=source, tip_direction=tip_direction)
+
     def check_image(self, width: int, height: int, image: str) -> None:
         """Raise ``InputError`` when the image size disagrees with ``image_size_px``."""
         if self.image_size_px is not None and self.image_size_px != (width, height):
@@ -210,3 +240,80 @@ def resolve_calibration(image_path: str | os.PathLike,
             f"origin_px) or an explicit calibration"
         )
     return Calibration.from_json(side)
+
+
+# ---------------------------------------------------------------------------- without a sidecar
+def _point_pairs(points: Any, source: str) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        arr = np.asarray(points, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{source}: points must be (px, py, mm_x, mm_y) numbers") from exc
+    if arr.ndim != 2 or arr.shape[1] != 4 or len(arr) < 2:
+        raise InputError(f"{source}: need at least 2 points (px, py, mm_x, mm_y), got "
+                         f"shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{source}: points must be finite numbers")
+    return arr[:, :2], arr[:, 2:]
+
+
+def _from_points(cls, points: Any, *, source: str = "calibration points",
+                 tip_direction: Any = None) -> Calibration:
+    px, mm = _point_pairs(points, source)
+    span_mm = np.ptp(mm, axis=0)
+    if np.hypot(*span_mm) < 1e-9 or np.hypot(*np.ptp(px, axis=0)) < 1e-9:
+        raise InputError(f"{source}: the points coincide (in mm or in pixels); pick points "
+                         f"far apart")
+    if len(px) == 2:
+        # Similarity with the image's row axis flipped: z_px = a conj(z_mm) + b (complex).
+        zp = px[:, 0] + 1j * px[:, 1]
+        zm = mm[:, 0] + 1j * mm[:, 1]
+        a = (zp[1] - zp[0]) / np.conj(zm[1] - zm[0])
+        b = zp[0] - a * np.conj(zm[0])
+        m = np.array([[a.real, a.imag, b.real], [a.imag, -a.real, b.imag]])
+    else:
+        design = np.column_stack([mm, np.ones(len(mm))])
+        if np.linalg.matrix_rank(design, tol=1e-9 * max(1.0, np.abs(mm).max())) < 3:
+            raise InputError(f"{source}: {len(px)} points on one line fix no affine map; "
+                             f"pick points not in a line (or give exactly 2)")
+        sol, *_ = np.linalg.lstsq(design, px, rcond=None)
+        m = sol.T
+    if abs(np.linalg.det(m[:, :2])) < 1e-12:
+        raise InputError(f"{source}: the points give a singular map")
+    tip = np.array([1.0, 0.0]) if tip_direction is None else np.asarray(tip_direction, float)
+    doc = {"points": np.asarray(points, float).tolist()}
+    return cls(m, source=source, tip_direction=tip, document=doc)
+
+
+def calibration_from_cli(values: list[str] | tuple[str, ...]) -> Calibration:
+    """Parse ``--calibrate PX,PY=MMX,MMY`` options (each one string) into a calibration.
+
+    Parameters
+    ----------
+    values : list of str
+        E.g. ``["152,610=-80,-40", "865,118=10,30"]``.
+
+    Returns
+    -------
+    Calibration
+        :meth:`Calibration.from_points` of the parsed points.
+
+    Raises
+    ------
+    InputError
+        A value not of the form ``PX,PY=MMX,MMY`` or fewer than two of them.
+    """
+    points = []
+    for v in values:
+        try:
+            left, right = str(v).split("=")
+            px = [float(t) for t in left.split(",")]
+            mm = [float(t) for t in right.split(",")]
+            if len(px) != 2 or len(mm) != 2:
+                raise ValueError
+        except ValueError:
+            raise InputError(f"--calibrate {v!r}: expected PX,PY=MMX,MMY (pixel column,row = "
+                             f"x,y in mm), e.g. 152,610=-80,-40") from None
+        points.append((*px, *mm))
+    if len(points) < 2:
+        raise InputError(f"--calibrate needs at least 2 points, got {len(points)}")
+    return Calibration.from_points(points, source="--calibrate")

@@ -39,6 +39,26 @@ Pipeline (scikit-image / scipy):
 7. **mm, order, spacing.**  Pixels -> mm through the calibration; the end furthest along the
    sidecar's ``tip_direction`` (default anterior, +x) is the tip and comes last; the polyline
    is resampled at ``spacing_mm``.
+
+Published-style figures (:func:`digitize_all`; :func:`digitize` goes this way for every image
+whose calibration does not give curve colours or a plot area):
+
+* **Axes.**  The frame is the set of long, unbroken straight dark lines near 0 and 90 degrees
+  (Hough transform, refined by a line fit); ink outside it and near its spines -- ticks, tick
+  labels, axis labels, title, caption -- is dropped, and so are closed rectangles inside it
+  (legend boxes; grid lines that span the plot do not make boxes).
+* **Inks.**  The peaks of the hue of the ink direction (about the paper colour, so tinted
+  paper does not matter) that form long strokes are the colours; a "colour" lying only
+  where two inks touch is their mixture and is dropped.  Black ink is traced above 30 % of
+  its darkest level (light-grey palate, grid and legend frames stay out) and split into
+  unbroken and broken (dashed, dotted) strokes, each skeleton cut at its junctions and joined
+  by direction, pieces of one style only to pieces of that style.
+* **Choice.**  Every chain of ``min_length_mm`` or more of one ink is a curve, traced as in
+  steps 6-7, with its line style read from the on/off pattern of its ink.  :func:`digitize`
+  selects by ``color``, ``style`` and ``curve``, else takes the only or the dominant one
+  (>= 3 x the next by traced length), else lists the candidates.
+* **Calibration.**  Explicit, else the sidecar, else the labelled axis ticks
+  (:func:`data_synthetic.calibration.calibration_from_ticks`).
 """
 
 from __future__ import annotations
@@ -54,11 +74,15 @@ import numpy as np
 
 from jtongue import InputError
 
-from .calibration import Calibration, resolve_calibration
+from .axes import AxesFrame, _paper_colour, calibration_from_ticks, find_axes_frame
+from .calibration import Calibration, resolve_calibration, sidecar_path
 from .outlines import arc_length, resample_polyline
 
 #: Colour that text, frames and tick labels are assumed to have (a reference direction).
 BLACK = (0.0, 0.0, 0.0)
+
+#: Line styles told apart by :func:`digitize_all` (``Trace.style``).
+LINE_STYLES = ("solid", "dashed", "dotted", "dashdot")
 
 
 @dataclass(frozen=True)
@@ -82,6 +106,11 @@ class Trace:
     candidates : tuple of str
         Description of every candidate curve that was found.
     calibration : Calibration
+    style : str
+        Line style read from the stroke's on/off pattern (``solid``, ``dashed``, ``dotted``,
+        ``dashdot``; empty when not classified).
+    length_mm : float
+        Arc length of the digitised curve, mm.
     """
 
     points_mm: np.ndarray
@@ -92,6 +121,8 @@ class Trace:
     gaps_mm: tuple[float, ...]
     candidates: tuple[str, ...]
     calibration: Calibration
+    style: str = ""
+    length_mm: float = 0.0
 
 
 # ---------------------------------------------------------------------------- image input
@@ -229,12 +260,17 @@ def _remove_straight_lines(mask: np.ndarray) -> np.ndarray:
 
 
 def ink_mask(weight: np.ndarray, *, plot_area: np.ndarray | None = None,
-             floor: float = 0.0) -> tuple[np.ndarray, float]:
-    """Binary mask of the strokes of ``weight`` (step 2) and the strong-ink level used."""
+             floor: float = 0.0, region: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """Binary mask of the strokes of ``weight`` (step 2) and the strong-ink level used.
+
+    ``region`` (a boolean mask: the found plot area less legend boxes) replaces ``plot_area``.
+    """
     from scipy import ndimage
 
     if plot_area is not None:
         weight = np.where(_plot_area_mask(weight.shape, plot_area, 3), weight, 0.0)
+    if region is not None:
+        weight = np.where(region, weight, 0.0)
     values = weight[weight > 0.1]
     if values.size < 20:
         raise InputError("no curve found: the image has no ink of the curve's colour")
@@ -245,7 +281,7 @@ def ink_mask(weight: np.ndarray, *, plot_area: np.ndarray | None = None,
     # Hysteresis on the grown mask: the dots and dashes of broken line styles are joined
     # first (dilation by 2 px), then a joined stroke is kept if any pixel is strong ink.
     mask = _grow(weight > low, radius=2)
-    if plot_area is None:
+    if plot_area is None and region is None:
         mask = _remove_straight_lines(mask)
     labels, _ = ndimage.label(mask, structure=np.ones((3, 3), bool))
     seeded = np.zeros(labels.max() + 1, bool)
@@ -281,8 +317,14 @@ def _grow(mask: np.ndarray, radius: int) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------- paths
-def _skeleton_paths(mask: np.ndarray, min_px: int) -> list[np.ndarray]:
-    """Longest geodesic path of every skeleton component with >= ``min_px`` pixels."""
+def _skeleton_paths(mask: np.ndarray, min_px: int,
+                    split_junctions: bool = False) -> list[np.ndarray]:
+    """Longest geodesic path of every skeleton component with >= ``min_px`` pixels.
+
+    With ``split_junctions`` the skeleton is first cut at its junctions (pixels with three or
+    more neighbours, and 2 px around them): strokes of one ink that cross become separate
+    branches, which the linking joins again by direction.
+    """
     from scipy import ndimage, sparse
     from scipy.sparse import csgraph
     from skimage.morphology import skeletonize
@@ -291,7 +333,18 @@ def _skeleton_paths(mask: np.ndarray, min_px: int) -> list[np.ndarray]:
     r0, r1 = max(rows.min() - 1, 0), min(rows.max() + 2, mask.shape[0])
     c0, c1 = max(cols.min() - 1, 0), min(cols.max() + 2, mask.shape[1])
     # Lee's thinning keeps the ends of thick diagonal strokes (Zhang-Suen eats them away).
-    skel = skeletonize(mask[r0:r1, c0:c1], method="lee") > 0
+    sub = mask[r0:r1, c0:c1]
+    if split_junctions:
+        from skimage.morphology import remove_small_holes
+
+        # A pinhole between two grown dashes would leave a loop, i.e. two false junctions.
+        sub = remove_small_holes(sub, max_size=40)
+    skel = skeletonize(sub, method="lee") > 0
+    if split_junctions:
+        skel = _prune_spurs(skel, 8)
+        junction = skel & (_crossings(skel) >= 3)
+        if junction.any():
+            skel &= ~ndimage.binary_dilation(junction, structure=np.ones((5, 5), bool))
     labels, n = ndimage.label(skel, structure=np.ones((3, 3), bool))
     if n == 0:
         return []
@@ -335,6 +388,46 @@ def _skeleton_paths(mask: np.ndarray, min_px: int) -> list[np.ndarray]:
     return paths
 
 
+def _crossings(skel: np.ndarray) -> np.ndarray:
+    """Number of branches leaving each pixel: 0 -> 1 steps around its 8 neighbours.
+
+    Unlike the neighbour count, this is 2 on the staircase steps of a thin diagonal line and
+    3 or more only where branches really meet.
+    """
+    p = np.pad(skel, 1).astype(np.int8)
+    h, w = skel.shape
+    ring = [(0, 1), (0, 2), (1, 2), (2, 2), (2, 1), (2, 0), (1, 0), (0, 0)]  # clockwise
+    nb = [p[r:r + h, c:c + w] for r, c in ring]
+    out = np.zeros(skel.shape, np.int8)
+    for i in range(8):
+        out += (nb[i] == 0) & (nb[(i + 1) % 8] == 1)
+    return np.where(skel, out, 0)
+
+
+def _prune_spurs(skel: np.ndarray, max_px: int) -> np.ndarray:
+    """Remove side branches of up to ``max_px`` pixels that end freely.
+
+    The grown mask of a dashed line is knobbly, and each knob leaves a short spur on the
+    skeleton; cutting the skeleton at every junction would cut such a line into crumbs.
+    """
+    from scipy import ndimage
+
+    branches_at = _crossings(skel)
+    junction = skel & (branches_at >= 3)
+    if not junction.any():
+        return skel
+    branches = skel & ~ndimage.binary_dilation(junction, structure=np.ones((3, 3), bool))
+    labels, n = ndimage.label(branches, structure=np.ones((3, 3), bool))
+    if n == 0:
+        return skel
+    size = np.bincount(labels.ravel(), minlength=n + 1)
+    free = np.zeros(n + 1, bool)
+    free[np.unique(labels[skel & (branches_at <= 1)])] = True  # holds a free end
+    spur = free & (size <= max_px)
+    spur[0] = False
+    return skel & ~spur[labels]
+
+
 def _argmax_per_label(values: np.ndarray, labels: np.ndarray) -> np.ndarray:
     v = np.where(np.isfinite(values), values, -1.0)
     order = np.lexsort((v, labels))
@@ -371,6 +464,7 @@ class _Chain:
     is_data: np.ndarray  # False on the bridged (interpolated) points
     n_paths: int
     gaps: list
+    style: str | None = None  # line style of the piece when it can be read (one-ink figures)
 
     @property
     def length(self) -> float:
@@ -386,7 +480,8 @@ class _Chain:
 
 def _best_link(chain: np.ndarray, at_tail: bool, paths: list[np.ndarray], used: set[int],
                max_gap: float, lengths: list[float], full_px: float = 40.0,
-               strict_beyond: float = np.inf):
+               strict_beyond: float = np.inf, styles: list | None = None,
+               style: str | None = None):
     """The best continuation of ``chain`` at one end: (score, index, at its tail, gap px).
 
     A candidate must continue the chain's direction (its own end direction within 60 degrees,
@@ -401,6 +496,8 @@ def _best_link(chain: np.ndarray, at_tail: bool, paths: list[np.ndarray], used: 
     for i, p in enumerate(paths):
         if i in used:
             continue
+        if style is not None and styles is not None and styles[i] not in (None, style):
+            continue  # a dashed piece does not continue a dotted curve
         weight = np.sqrt(full_px / min(max(lengths[i], 1.0), full_px))
         for p_tail in (False, True):
             q = p[-1] if p_tail else p[0]
@@ -433,6 +530,7 @@ def _link_chains(pieces: list[_Chain], max_gap_px: float,
                  strict_beyond: float = np.inf) -> list[_Chain]:
     """Join chains end-to-end (step 4), longest first; bridges are cubic Hermite curves."""
     usable = sorted(pieces, key=lambda c: -c.data_length)
+    styles = [c.style for c in usable]
     ends = [c.points for c in usable]
     lengths = [c.data_length for c in usable]
     used: set[int] = set()
@@ -443,14 +541,16 @@ def _link_chains(pieces: list[_Chain], max_gap_px: float,
         used.add(seed)
         pts, data = usable[seed].points, usable[seed].is_data
         n_paths, gaps = usable[seed].n_paths, list(usable[seed].gaps)
+        style = usable[seed].style
         for at_tail in (True, False):
             while True:
                 best = _best_link(pts, at_tail, ends, used, max_gap_px, lengths,
-                                  strict_beyond=strict_beyond)
+                                  strict_beyond=strict_beyond, styles=styles, style=style)
                 if best is None:
                     break
                 _, i, p_tail, d = best
                 used.add(i)
+                style = style or usable[i].style
                 p, pd = usable[i].points, usable[i].is_data
                 # orient p so that it continues away from the chain end
                 if (at_tail and p_tail) or (not at_tail and not p_tail):
@@ -467,7 +567,7 @@ def _link_chains(pieces: list[_Chain], max_gap_px: float,
                     data = np.concatenate([pd, np.zeros(len(bridge), bool), data])
                 n_paths += usable[i].n_paths
                 gaps += [d, *usable[i].gaps]
-        chains.append(_Chain(pts, data, n_paths, gaps))
+        chains.append(_Chain(pts, data, n_paths, gaps, style))
     return chains
 
 
@@ -663,19 +763,44 @@ def _palate_floor(cal: Calibration, target: np.ndarray, index: int | None) -> fl
 
 
 def _candidate_chains(mask: np.ndarray, px_per_mm: float, colour_known: bool,
-                      max_gap_mm: float, min_length_mm: float) -> list[_Chain]:
-    """Steps 3-5: skeleton paths, linked chains, and the candidates, longest first."""
-    paths = _skeleton_paths(mask, min_px=5)
+                      max_gap_mm: float, min_length_mm: float,
+                      split_junctions: bool = False, style_of=None,
+                      attach_crumbs: bool = False) -> list[_Chain]:
+    """Steps 3-5: skeleton paths, linked chains, and the candidates, longest first.
+
+    ``style_of(points) -> str`` reads the line style of a piece; pieces of 3 mm and more then
+    link only to pieces of the same style (curves of one ink told apart by style), and across
+    the long gaps allowed when the colour is known.
+    """
+    paths = _skeleton_paths(mask, min_px=5, split_junctions=split_junctions)
     pieces = _pieces(paths, max(4.0, 0.4 * px_per_mm), px_per_mm)
+    if style_of is not None:
+        for c in pieces:
+            if c.data_length >= 3.0 * px_per_mm:
+                c.style = style_of(c.points)
     gap = (max_gap_mm + 1.25) * px_per_mm  # + the 2 x 5 px trimmed off the path ends
     chains = _link_chains(pieces, gap)
-    if colour_known and sum(c.data_length >= 3.0 * px_per_mm for c in chains) > 1:
+    if style_of is not None:
+        # Second pass on the joined chains, by style: a chain's style is read again on the
+        # whole chain (more dashes, a surer reading), and chains of one style are joined
+        # across the long gaps that crossings with other strokes of the same ink leave.
+        big = [c for c in chains if c.data_length >= 3.0 * px_per_mm]
+        for c in big:
+            c.style = style_of(c.points)
+        chains = _link_chains(big, 4.0 * gap, strict_beyond=gap)
+    elif colour_known and sum(c.data_length >= 3.0 * px_per_mm for c in chains) > 1:
         # The colour names one curve: its pieces of 3 mm and more belong to it even across
         # gaps up to 4 x max_gap_mm (beyond max_gap_mm only if they continue its direction
         # closely); crumbs are left out so that a scrap of a neighbouring stroke cannot turn
         # the chain aside.
         big = [c for c in pieces if c.data_length >= 3.0 * px_per_mm]
         chains = _link_chains(big, 4.0 * gap, strict_beyond=gap)
+        if attach_crumbs:
+            # Then the crumbs, at the ends of the joined chains only (a short end piece cut
+            # off by a crossing stroke of another colour is still part of the curve).
+            crumbs = [c for c in pieces if c.data_length < 3.0 * px_per_mm]
+            chains = _link_chains(chains + crumbs, gap)
+            chains = [c for c in chains if c.data_length >= 3.0 * px_per_mm]
     if not any(c.data_length >= min_length_mm * px_per_mm for c in chains):
         longest = max((c.data_length for c in chains), default=0.0) / px_per_mm
         raise InputError(f"no curve found: the longest stroke is {longest:.1f} mm, shorter "
@@ -689,6 +814,8 @@ def _choose(candidates: list[_Chain], descriptions: tuple[str, ...], curve: int 
     """The candidate to trace and its index (see the module docstring, step 5)."""
     if len(candidates) == 1 and (curve is None or index is not None):
         return candidates[0], index
+    if curve is None and _dominates([c.data_length for c in candidates]):
+        return candidates[0], index
     if index is None and curve is not None:
         if not 1 <= curve <= len(candidates):
             raise InputError(f"{where}: curve {curve} does not exist; found "
@@ -701,19 +828,82 @@ def _choose(candidates: list[_Chain], descriptions: tuple[str, ...], curve: int 
                      f"({listing}); {hint}")
 
 
-def trace(image_path: str | os.PathLike, calibration: Any = None, curve: int | None = None, *,
-          spacing_mm: float = 0.5, max_gap_mm: float = 5.0, min_length_mm: float = 15.0
-          ) -> Trace:
+def _sidecar_mode(image: Any, calibration: Any) -> Calibration | None:
+    """The calibration when it describes the image's layout (curve colours or plot area).
+
+    Such an image (one of ours, or one described as carefully) is traced with the sidecar's
+    hints; any other image goes through the figure analysis (:func:`digitize_all`).
+    """
+    if isinstance(image, np.ndarray):
+        return None
+    if calibration is None and not sidecar_path(image).is_file():
+        return None
+    cal = resolve_calibration(image, calibration)
+    described = any("color" in c for c in cal.curves)
+    return cal if described or cal.plot_area_px is not None else None
+
+
+def _pick(traces: list[Trace], curve: int | None, color: Any, style: str | None,
+          where: str) -> Trace:
+    """The trace that ``curve`` / ``color`` / ``style`` name, or the dominant one."""
+    pool = traces
+    if color is not None:
+        want = 1.0 - _hex_to_rgb(color, "color")
+        if np.linalg.norm(want) < 1e-6:
+            pool = [t for t in pool if _is_grey(t.color)]
+        else:
+            want = want / np.linalg.norm(want)
+            pool = [t for t in pool if not _is_grey(t.color) and _angle(t.color, want) < 25.0]
+    if style is not None:
+        pool = [t for t in pool if t.style == style]
+    listing = "; ".join(f"{i + 1}: {d}, {t.style}" for i, (t, d) in
+                        enumerate(zip(traces, traces[0].candidates, strict=True)))
+    if not pool:
+        raise InputError(f"{where}: no curve of colour {color!r} and style {style!r}; the "
+                         f"curves found are: {listing}")
+    if curve is not None:
+        if not 1 <= curve <= len(pool):
+            raise InputError(f"{where}: curve {curve} does not exist; found {len(pool)} "
+                             f"candidate curve(s) (1..{len(pool)}): {listing}")
+        return pool[curve - 1]
+    if len(pool) == 1 or _dominates([t.length_mm for t in pool]):
+        return pool[0]
+    hint = "pass curve=K (--curve K), color= (--color) or style= (--style) to pick one"
+    raise InputError(f"{where}: found {len(pool)} separate candidate curves ({listing}); {hint}")
+
+
+def _is_grey(colour: str) -> bool:
+    rgb = _hex_to_rgb(colour, "colour")
+    return float(np.ptp(rgb)) < 0.12
+
+
+def _angle(colour: str, unit: np.ndarray) -> float:
+    d = 1.0 - _hex_to_rgb(colour, "colour")
+    n = np.linalg.norm(d)
+    return 180.0 if n < 1e-6 else float(np.degrees(np.arccos(np.clip(d @ unit / n, -1, 1))))
+
+
+def trace(image_path: Any, calibration: Any = None, curve: int | None = None, *,
+          color: Any = None, style: str | None = None, spacing_mm: float = 0.5,
+          max_gap_mm: float = 5.0, min_length_mm: float = 15.0) -> Trace:
     """Digitise one curve of a contour image and report how (see :func:`digitize`)."""
-    where = str(image_path)
+    where = "image array" if isinstance(image_path, np.ndarray) else str(image_path)
     if curve is not None and (isinstance(curve, bool) or not isinstance(curve, int | np.integer)):
         raise InputError(f"curve must be an integer index, got {curve!r}")
+    if style is not None and style not in LINE_STYLES:
+        raise InputError(f"style must be one of {list(LINE_STYLES)}, got {style!r}")
     for name, value in (("spacing_mm", spacing_mm), ("max_gap_mm", max_gap_mm),
                         ("min_length_mm", min_length_mm)):
         if not (np.isfinite(value) and value > 0):
             raise InputError(f"{name} must be a positive number of mm, got {value}")
-    rgb = read_image(image_path)
-    cal = resolve_calibration(image_path, calibration)
+    # An unreadable image is reported before its calibration.
+    rgb = None if isinstance(image_path, np.ndarray) else read_image(image_path)
+    cal = None if color is not None or style is not None else \
+        _sidecar_mode(image_path, calibration)
+    if cal is None:
+        traces = digitize_all(image_path, calibration, spacing_mm=spacing_mm,
+                              max_gap_mm=max_gap_mm, min_length_mm=min_length_mm)
+        return _pick(traces, None if curve is None else int(curve), color, style, where)
     cal.check_image(rgb.shape[1], rgb.shape[0], where)
     color, others, index = _select_color(cal, None if curve is None else int(curve), where)
     target = _hex_to_rgb(color, f"{cal.source}: curve colour")
@@ -737,8 +927,9 @@ def trace(image_path: str | os.PathLike, calibration: Any = None, curve: int | N
     tip = cal.tip_direction / np.linalg.norm(cal.tip_direction)
     if line_mm[0] @ tip > line_mm[-1] @ tip:
         line_mm, line_px = line_mm[::-1], line_px[::-1]
+    pts = resample_polyline(line_mm, spacing_mm)
     return Trace(
-        points_mm=resample_polyline(line_mm, spacing_mm),
+        points_mm=pts,
         points_px=line_px,
         curve=chosen_index,
         color=str(color),
@@ -746,6 +937,8 @@ def trace(image_path: str | os.PathLike, calibration: Any = None, curve: int | N
         gaps_mm=tuple(round(g * cal.mm_per_px, 3) for g in chosen.gaps),
         candidates=descriptions,
         calibration=cal,
+        style=_line_style(weight, line_px - offset),
+        length_mm=float(arc_length(pts)),
     )
 
 
@@ -762,23 +955,36 @@ def _distance_to_ink(mask: np.ndarray, points: np.ndarray) -> np.ndarray:
     return d[d > 0] if np.any(d > 0) else np.array([1.0])
 
 
-def digitize(image_path: str | os.PathLike, calibration: Any = None, curve: int | None = None,
-             *, spacing_mm: float = 0.5, max_gap_mm: float = 5.0,
-             min_length_mm: float = 15.0) -> np.ndarray:
+def digitize(image_path: Any, calibration: Any = None, curve: int | None = None,
+             *, color: Any = None, style: str | None = None, spacing_mm: float = 0.5,
+             max_gap_mm: float = 5.0, min_length_mm: float = 15.0) -> np.ndarray:
     """Digitise a tongue contour from an image, in mm, ordered root -> tip.
+
+    Two ways in.  An image whose calibration describes its layout (the sidecar's curve
+    colours or plot area, as our figure-4 images have) is traced with those hints.  Any other
+    image -- a published figure with a frame, ticks, labels, a caption and a legend -- goes
+    through :func:`digitize_all`, and one of its curves is chosen: the one that ``curve``,
+    ``color`` and ``style`` name, else the only one, else the longest when it is at least
+    3 x as long as the next; otherwise ``InputError`` lists the candidates (length, colour,
+    position, style).
 
     Parameters
     ----------
-    image_path : path
-        PNG / JPEG (or any format imageio reads): a dark or coloured curve on light paper.
+    image_path : path or (H, W, 3) array
+        PNG / JPEG (or any format imageio reads): dark or coloured curves on light paper.
     calibration : dict, path or Calibration, optional
         Sidecar-style calibration (``mm_per_px``, ``origin_px``, optional ``px_from_mm``,
-        ``plot_area_px``, ``tip_direction``, ``curves``; see :mod:`data_synthetic.calibration`).
-        Default: the sidecar ``NAME.json`` beside the image.  An explicit calibration replaces
-        the sidecar.
+        ``plot_area_px``, ``tip_direction``, ``curves``; see :mod:`data_synthetic.calibration`)
+        or :meth:`Calibration.from_points`.  Default: the sidecar ``NAME.json`` beside the
+        image, else the labelled axis ticks.  An explicit calibration replaces the sidecar.
     curve : int, optional
-        Which curve: the sidecar curve with this ``index`` (selected by its colour), or, when
-        the sidecar gives no colours, the K-th candidate curve (longest first).
+        Which curve: the sidecar curve with this ``index`` (selected by its colour), or
+        otherwise the K-th candidate (longest first) among those of ``color`` / ``style``.
+    color : colour, optional
+        Matplotlib colour of the curve (``"red"``, ``"#0030ff"``, ``"k"``): candidates whose
+        ink is within 25 degrees of it (as a direction from white); black picks grey inks.
+    style : {"solid", "dashed", "dotted", "dashdot"}, optional
+        Line style of the curve.
     spacing_mm : float
         Arc-length step of the result, mm.
     max_gap_mm : float
@@ -805,5 +1011,398 @@ def digitize(image_path: str | os.PathLike, calibration: Any = None, curve: int 
     >>> pts.shape[1]
     2
     """
-    return trace(image_path, calibration, curve, spacing_mm=spacing_mm, max_gap_mm=max_gap_mm,
+    return trace(image_path, calibration, curve, color=color, style=style,
+                 spacing_mm=spacing_mm, max_gap_mm=max_gap_mm,
                  min_length_mm=min_length_mm).points_mm
+
+
+# ---------------------------------------------------------------------------- figures
+#: A candidate is "the" curve when its traced length is at least this times the next one's.
+DOMINANCE = 3.0
+
+
+def _dominates(lengths: list[float]) -> bool:
+    """Whether the first (longest) of ``lengths`` clearly dominates the second."""
+    return len(lengths) >= 2 and lengths[0] >= DOMINANCE * lengths[1]
+
+
+def _image_rgb(image: Any) -> tuple[np.ndarray, str, Path | None]:
+    """(float RGB, name for messages, path or None) of an image path or an array."""
+    if isinstance(image, np.ndarray):
+        img = image
+        if img.ndim == 2:
+            img = np.repeat(img[..., None], 3, axis=2)
+        if img.ndim != 3 or img.shape[2] not in (3, 4) or min(img.shape[:2]) < 8:
+            raise InputError(f"image array must be (H, W, 3) or (H, W, 4), got {image.shape}")
+        img = img[..., :3]
+        if np.issubdtype(img.dtype, np.integer):
+            img = img.astype(np.float64) / np.iinfo(img.dtype).max
+        img = np.asarray(img, dtype=np.float64)
+        if not np.all(np.isfinite(img)):
+            raise InputError("image array contains non-finite values")
+        return np.clip(img, 0.0, 1.0), "image array", None
+    return read_image(image), str(image), Path(image)
+
+
+def _legend_boxes(rgb: np.ndarray, paper: np.ndarray, inside: np.ndarray) -> np.ndarray:
+    """Boolean mask of closed boxes (legends, insets) drawn inside the plot area.
+
+    A legend box is a rectangle of straight, possibly light lines (matplotlib draws it in light
+    grey with rounded corners): straight horizontal and vertical runs of any ink are found by
+    morphological opening, closed by a small dilation (rounded corners, rotation) and filled.
+    """
+    from scipy import ndimage
+
+    ink = np.linalg.norm(paper - rgb, axis=2) > 0.08
+    ink &= inside
+    # 1 px of tolerance across the line for a slightly rotated scan.
+    hl = ndimage.binary_opening(ndimage.binary_dilation(ink, np.ones((3, 1), bool)),
+                                np.ones((1, 25), bool))
+    vl = ndimage.binary_opening(ndimage.binary_dilation(ink, np.ones((1, 3), bool)),
+                                np.ones((25, 1), bool))
+    # Grid lines run across the whole plot and make boxes too: only shorter lines count.
+    rows, cols = np.nonzero(inside)
+    span_w, span_h = np.ptp(cols) + 1, np.ptp(rows) + 1
+    for lines_mask, axis, span in ((hl, 1, span_w), (vl, 0, span_h)):
+        lab, n = ndimage.label(lines_mask)
+        for i, sl in enumerate(ndimage.find_objects(lab), start=1):
+            if sl is not None and sl[axis].stop - sl[axis].start > 0.6 * span:
+                lines_mask[sl][lab[sl] == i] = False
+    lines = ndimage.binary_dilation(hl | vl, iterations=4)
+    filled = ndimage.binary_fill_holes(lines)
+    boxes = filled & ~lines
+    labels, n = ndimage.label(boxes)
+    if n == 0:
+        return np.zeros_like(inside)
+    sizes = np.bincount(labels.ravel())
+    keep = np.zeros(n + 1, bool)
+    for i, sl in enumerate(ndimage.find_objects(labels), start=1):
+        if sl is None:
+            continue
+        hh, ww = sl[0].stop - sl[0].start, sl[1].stop - sl[1].start
+        # A box, not the hole of a letter, and a rectangle, not a loop closed by crossing
+        # curves: it fills its bounding box.
+        keep[i] = sizes[i] >= 400 and min(hh, ww) >= 15 and sizes[i] >= 0.85 * hh * ww
+    if not keep.any():
+        return np.zeros_like(inside)
+    return ndimage.binary_dilation(keep[labels], iterations=6)
+
+
+def _plot_region(rgb: np.ndarray, frame: AxesFrame | None) -> np.ndarray:
+    """Pixels that may hold curves: inside the frame (clear of spines and ticks), not legends."""
+    h, w = rgb.shape[:2]
+    paper = _paper_colour(rgb)
+    if frame is None:
+        inside = np.ones((h, w), bool)
+        inside[:3], inside[-3:], inside[:, :3], inside[:, -3:] = False, False, False, False
+    else:
+        inside = _plot_area_mask((h, w), frame.corners_px, frame.spine_px / 2.0 + 3.0)
+    return inside & ~_legend_boxes(rgb, paper, inside)
+
+
+def _ink_colours(rgb: np.ndarray, paper: np.ndarray, region: np.ndarray,
+                 min_pixels: int, min_span_px: float) -> list[np.ndarray]:
+    """The inks of the curves: black, then every chromatic ink with enough strong pixels.
+
+    Chromatic inks are found as peaks of the hue of the ink direction ``paper - pixel`` (about
+    the achromatic direction, which is the paper colour itself); each peak's colour is the
+    paper minus the ink vector at the 95th percentile of its strength.
+    """
+    from scipy import ndimage
+
+    a = (paper - rgb)[region]
+    where = np.argwhere(region)
+    mag = np.linalg.norm(a, axis=1)
+    strong = mag > 0.15 * np.linalg.norm(paper)  # light enough for blurred dots
+    a, mag, where = a[strong], mag[strong], where[strong]
+    u0 = paper / np.linalg.norm(paper)
+    unit = a / mag[:, None]
+    cos0 = unit @ u0
+    chroma = cos0 < np.cos(np.radians(12.0))
+    inks = [np.zeros(3)]
+    if chroma.sum() < min_pixels:
+        return inks
+    e1 = np.cross(u0, [0.0, 0.0, 1.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(u0, e1)
+    uc, ac, wc = unit[chroma], a[chroma], where[chroma]
+    hue = np.degrees(np.arctan2(uc @ e2, uc @ e1)) % 360.0
+    hist = np.bincount((hue // 2).astype(int) % 180, minlength=180).astype(float)
+    hist = (np.roll(hist, 1) + hist + np.roll(hist, -1)) / 3.0
+    # Peaks of the hue histogram that are separated from every stronger peak by a valley
+    # (below half the smaller peak): one ink spread by blur, JPEG and a tinted paper is one
+    # peak, however wide.
+    maxima = [i for i in np.argsort(-hist) if hist[i] >= hist[i - 1]
+              and hist[i] >= hist[(i + 1) % 180] and hist[i] >= min_pixels / 6.0]
+    peaks: list[int] = []
+    for i in maxima:
+        ok = True
+        for j in peaks:
+            lo, hi = sorted((i, j))
+            arc1, arc2 = hist[lo:hi + 1], np.r_[hist[hi:], hist[:lo + 1]]
+            valley = min(arc1.min(), arc2.min()) if hi > lo else hist[i]
+            if valley >= 0.5 * min(hist[i], hist[j]):
+                ok = False
+                break
+        if ok:
+            peaks.append(int(i))
+    if not peaks:
+        return inks
+    pixels: list[np.ndarray] = []
+    centres = np.array(peaks) * 2.0 + 1.0
+    dist = np.abs((hue[:, None] - centres[None, :] + 180.0) % 360.0 - 180.0)
+    nearest = np.argmin(dist, axis=1)
+    for k in range(len(peaks)):
+        members = (nearest == k) & (dist[:, k] <= 12.0)
+        if members.sum() < min_pixels:
+            continue
+        # A curve's ink forms a long stroke; the mixed colour where two inks overlap (blue
+        # over magenta looks violet) forms only short bits.
+        pix = np.zeros(region.shape, bool)
+        pix[wc[members, 0], wc[members, 1]] = True
+        r0, c0 = wc[members].min(axis=0)
+        r1, c1 = wc[members].max(axis=0) + 1
+        labels, n = ndimage.label(ndimage.binary_dilation(pix[r0:r1, c0:c1], iterations=2))
+        spans = [np.hypot(sl[0].stop - sl[0].start, sl[1].stop - sl[1].start)
+                 for sl in ndimage.find_objects(labels) if sl is not None]
+        if not spans or max(spans) < min_span_px:
+            continue
+        direction = ac[members].sum(axis=0)
+        direction /= np.linalg.norm(direction)
+        strength = float(np.percentile(ac[members] @ direction, 95.0))
+        inks.append(np.clip(paper - strength * direction, 0.0, 1.0))
+        pixels.append(pix)
+    if len(pixels) < 3:
+        return inks
+    # Where two strokes of different inks touch, their mixture looks like a third ink; its
+    # pixels all lie next to those of the other inks, a real stroke's mostly do not.
+    keep = [True]
+    for k, pix in enumerate(pixels):
+        others = np.zeros_like(pix)
+        for j, q in enumerate(pixels):
+            if j != k:
+                others |= q
+        near = ndimage.binary_dilation(others, iterations=3)
+        keep.append(float(near[pix].mean()) < 0.6)
+    return [c for c, k in zip(inks, keep, strict=True) if k]
+
+
+def _hex(rgb: np.ndarray) -> str:
+    return "#" + "".join(f"{int(round(float(v) * 255)):02x}" for v in np.clip(rgb, 0, 1))
+
+
+def _line_style(weight: np.ndarray, line_px: np.ndarray) -> str:
+    """Line style from the on/off pattern of the ink along a centre line.
+
+    The ink along the line (the strongest of three samples across it) is "on" above 45 % of
+    its 90th percentile; the on-runs are measured in stroke widths, the width being measured
+    across the line at the same level (a blurred dot is about as long as it is wide).  Few or
+    short gaps:
+    ``solid``; on-runs both short (< 2.2 widths) and long: ``dashdot``; mostly short:
+    ``dotted``; else ``dashed``.
+    """
+    from scipy import ndimage
+
+    line = resample_polyline(line_px, 0.5)
+    if len(line) < 20:
+        return "solid"
+    t = np.gradient(line, axis=0)
+    t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-12)
+    n = np.column_stack([-t[:, 1], t[:, 0]])
+    offsets = np.arange(-4.0, 4.01, 0.5)
+    q = line[:, None, :] + offsets[None, :, None] * n[:, None, :]
+    prof = ndimage.map_coordinates(weight, [q[..., 1].ravel(), q[..., 0].ravel()], order=1,
+                                   mode="constant").reshape(q.shape[:2])
+    v = prof[:, 6:11:2].max(axis=1)  # offsets -1, 0, 1
+    top = float(np.percentile(v, 90.0))
+    if top <= 0:
+        return "solid"
+    on = v > 0.45 * top
+    change = np.nonzero(np.diff(on.astype(int)))[0]
+    if len(change) < 4:
+        return "solid"
+    # Width across at the same level as the runs along: a blurred dot is as long as it is wide.
+    width = float(np.clip(np.median((prof[on] > 0.45 * top).sum(axis=1)) * 0.5, 1.0, 8.0))
+    bounds = np.r_[0, change + 1, len(on)]
+    runs = [(bool(on[a]), 0.5 * (b - a)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+    runs = runs[1:-1]  # the end runs are cut by the line's ends
+    offs = [r for k, r in runs if not k]
+    ons = np.array([r for k, r in runs if k])
+    if len(ons) < 3 or sum(offs) < 0.08 * 0.5 * len(on):
+        return "solid"
+    rel = ons / width
+    short, long_ = np.mean(rel < 2.2), np.mean(rel >= 2.2)
+    if short >= 0.25 and long_ >= 0.25:
+        return "dashdot"
+    return "dotted" if short > long_ else "dashed"
+
+
+def _trace_chain(chain: _Chain, weight: np.ndarray, mask: np.ndarray, strong: float,
+                 cal: Calibration, index: int | None, colour: str,
+                 descriptions: tuple[str, ...], spacing_mm: float,
+                 offset: np.ndarray) -> Trace:
+    """Steps 6-7 for one chosen chain: sub-pixel centre line, mm, order, spacing, style.
+
+    ``offset`` is the ``[col, row]`` of the worked-on crop in the image."""
+    px_per_mm = 1.0 / cal.mm_per_px
+    width = 2.0 * float(np.median(_distance_to_ink(mask, chain.points)))
+    half_width = float(np.clip(width + 2.5, 3.0, 8.0))
+    line_px = _centre_line(chain.points, chain.is_data, weight, half_width, strong, px_per_mm)
+    style = _line_style(weight, line_px)
+    line_px = line_px + offset
+    line_mm = cal.px_to_mm(line_px)
+    tip = cal.tip_direction / np.linalg.norm(cal.tip_direction)
+    if line_mm[0] @ tip > line_mm[-1] @ tip:
+        line_mm, line_px = line_mm[::-1], line_px[::-1]
+    pts = resample_polyline(line_mm, spacing_mm)
+    return Trace(points_mm=pts, points_px=line_px, curve=index, color=colour,
+                 n_paths=chain.n_paths,
+                 gaps_mm=tuple(round(g * cal.mm_per_px, 3) for g in chain.gaps),
+                 candidates=descriptions, calibration=cal, style=style,
+                 length_mm=float(arc_length(pts)))
+
+
+def _figure_calibration(image: Any, path: Path | None, rgb: np.ndarray, calibration: Any,
+                        frame: AxesFrame | None) -> Calibration:
+    """Explicit calibration, else the sidecar beside the image, else the axis ticks."""
+    if calibration is not None:
+        return resolve_calibration(path if path is not None else "image", calibration)
+    if path is not None and (path.with_suffix(".json")).is_file():
+        return resolve_calibration(path, None)
+    try:
+        return calibration_from_ticks(rgb, frame=frame,
+                                      where=str(path) if path is not None else "image array")
+    except InputError as exc:
+        if path is None:
+            raise
+        raise InputError(f"no calibration for {path}: expected the sidecar {sidecar_path(path)} "
+                         f"(with mm_per_px and origin_px), an explicit calibration or readable "
+                         f"axis ticks ({exc})") from None
+
+
+def digitize_all(image: Any, calibration: Any = None, *, spacing_mm: float = 0.5,
+                 max_gap_mm: float = 5.0, min_length_mm: float = 15.0) -> list[Trace]:
+    """Digitise every curve of a figure: each root -> tip, with its colour, style and length.
+
+    The figure may be a published-style plot: the axes frame is found (long straight lines)
+    and everything outside it -- tick marks, tick labels, axis labels, title, caption -- is
+    ignored, as are legend boxes inside it (closed rectangles), light-grey strokes (palate
+    outlines, grid lines, legend frames: lighter than half the darkest ink) and strokes shorter
+    than ``min_length_mm`` (text inside the plot, the legend's line samples).  Each ink of
+    the figure (black, then every distinct hue) is traced separately; strokes of one ink that
+    cross are cut at the crossing and joined again by direction.
+
+    Parameters
+    ----------
+    image : path or (H, W, 3) array
+        The figure (PNG/JPEG path, or RGB pixels: uint8 or float in [0, 1]).
+    calibration : Calibration, dict or path, optional
+        Pixel <-> mm map.  Default: the sidecar beside the image, else the labelled axis
+        ticks (:func:`data_synthetic.calibration.calibration_from_ticks`).
+    spacing_mm, max_gap_mm, min_length_mm : float
+        As in :func:`digitize`.
+
+    Returns
+    -------
+    list of Trace
+        Longest first; ``Trace.color`` is the ink found (hex), ``Trace.style`` the line style,
+        ``Trace.length_mm`` the arc length, ``Trace.curve`` the position in this list (1-based).
+
+    Raises
+    ------
+    InputError
+        Unreadable image, no calibration (no sidecar and unreadable ticks), no curve at all.
+    """
+    for name, value in (("spacing_mm", spacing_mm), ("max_gap_mm", max_gap_mm),
+                        ("min_length_mm", min_length_mm)):
+        if not (np.isfinite(value) and value > 0):
+            raise InputError(f"{name} must be a positive number of mm, got {value}")
+    rgb, where, path = _image_rgb(image)
+    frame = find_axes_frame(rgb)
+    cal = _figure_calibration(image, path, rgb, calibration, frame)
+    cal.check_image(rgb.shape[1], rgb.shape[0], where)
+    paper = _paper_colour(rgb)
+    # Work on the frame's bounding box only (the margins hold text, never curves).
+    offset = np.zeros(2)
+    if frame is not None:
+        h, w = rgb.shape[:2]
+        c0, r0 = np.maximum(np.floor(frame.corners_px.min(axis=0)).astype(int) - 2, 0)
+        c1, r1 = np.ceil(frame.corners_px.max(axis=0)).astype(int) + 3
+        rgb = rgb[r0:min(r1, h), c0:min(c1, w)]
+        offset = np.array([c0, r0], dtype=float)
+        frame = AxesFrame(frame.corners_px - offset, frame.angle_deg, frame.sides,
+                          frame.spine_px)
+    region = _plot_region(rgb, frame)
+    px_per_mm = 1.0 / cal.mm_per_px
+    min_pixels = int(0.5 * min_length_mm * px_per_mm)
+    inks = _ink_colours(rgb, paper, region, min_pixels, 0.5 * min_length_mm * px_per_mm)
+    found: list[tuple[_Chain, np.ndarray, np.ndarray, float, str]] = []
+    for k, ink in enumerate(inks):
+        others = [c for j, c in enumerate(inks) if j != k]
+        weight = ink_weight(rgb, ink, others) if k else _black_weight(rgb, others)
+        floor, layers = 0.0, [region]
+        if k == 0:
+            values = weight[region & (weight > 0.1)]
+            if values.size < 20 or np.percentile(values, 99.0) < 0.5:
+                continue  # no black stroke: at most light grey ones (palate, grid)
+            # Light-grey strokes (palate, grid, legend frames) stay below the mask.
+            top = float(np.percentile(values, 99.0))
+            floor = 0.3 * top
+            layers = _style_layers(weight, region, 0.5 * top, px_per_mm)
+        for layer in layers:
+            try:
+                mask, strong = ink_mask(weight, region=layer, floor=floor)
+                style_of = None
+                if k == 0:
+                    def style_of(p, w=weight):
+                        return _line_style(w, p)
+                chains = _candidate_chains(mask, px_per_mm, k > 0, max_gap_mm,
+                                           min_length_mm, split_junctions=k == 0,
+                                           style_of=style_of, attach_crumbs=True)
+            except InputError:
+                continue  # this ink holds no curve (text, a legend sample)
+            found += [(c, weight, mask, strong, _hex(ink)) for c in chains]
+    if not found:
+        raise InputError(f"{where}: no curve found (no stroke of {min_length_mm} mm or more "
+                         f"inside the plot area)")
+    found.sort(key=lambda f: -f[0].data_length)
+    descriptions = tuple(_describe_found(f[0], f[4], cal, offset) for f in found)
+    return [_trace_chain(c, weight, mask, strong, cal, i + 1, colour, descriptions, spacing_mm,
+                         offset)
+            for i, (c, weight, mask, strong, colour) in enumerate(found)]
+
+
+def _style_layers(weight: np.ndarray, region: np.ndarray, level: float, px_per_mm: float
+                  ) -> list[np.ndarray]:
+    """Split one ink into a layer of unbroken strokes and one of broken (dashed, dotted) ones.
+
+    Curves of one ink (an all-black figure) are told apart by their line style.  The strokes
+    above ``level`` are cut into connected pieces without joining dashes: pieces longer than
+    12 stroke widths (and 3 mm) are unbroken lines, the others dashes and dots.  Each layer is
+    then traced on its own, so a solid curve crossing a dashed one does not absorb it.
+    """
+    from scipy import ndimage
+
+    raw = region & (weight > level)
+    if raw.sum() < 20:
+        return [region]
+    labels, n = ndimage.label(raw, structure=np.ones((3, 3), bool))
+    area = np.bincount(labels.ravel())
+    edt = ndimage.distance_transform_edt(raw)
+    width = float(np.clip(2.0 * np.percentile(edt[raw], 90.0), 1.0, 8.0))
+    long_ = area / width >= max(12.0 * width, 3.0 * px_per_mm)
+    long_[0] = False
+    solid = ndimage.binary_dilation(long_[labels], iterations=2)
+    return [region & solid, region & ~solid]
+
+
+def _black_weight(rgb: np.ndarray, others: list[np.ndarray]) -> np.ndarray:
+    """Weight of black ink: the darkness, kept where the ink is achromatic (not a colour)."""
+    return ink_weight(rgb, np.zeros(3), others)
+
+
+def _describe_found(chain: _Chain, colour: str, cal: Calibration, offset: np.ndarray) -> str:
+    mm = cal.px_to_mm(chain.points + offset)
+    return (f"{chain.data_length * cal.mm_per_px:.1f} mm long, colour {colour}, x "
+            f"{mm[:, 0].min():.1f}..{mm[:, 0].max():.1f} mm, y {mm[:, 1].min():.1f}.."
+            f"{mm[:, 1].max():.1f} mm")
