@@ -1,0 +1,185 @@
+"""Corpus fits: ``jtongue corpus fit`` (Dask) against ``fit_contours(workers=N)`` (the
+process pool of ``fitting._workers``) on the same frames, reading and writing included.
+
+* a corpus of ``--frames`` frames (default 2048) in files of 256 frames, alternately our CSV
+  (``x_mm,y_mm,frame``) and GetContours long exports, each frame a shape through the vowels
+  with its own 0.3 mm noise;
+* ``jtongue corpus fit DIR --out ... --workers N`` as a command (a fresh process: cluster start
+  and the workers' warm-up included), and its own throughput (the summary's frames/s, from
+  the first chunk submitted to the last partition written);
+* ``fit_corpus`` on a LocalCluster started and warmed beforehand, and ``fit_contours(...,
+  workers=N)`` on warm workers, each reading every file (``read_contours``) and writing one
+  Parquet file: the two engines' throughputs, alternating, and their ratio;
+* the share of the workers' time spent inside fits (``CorpusSummary.busy``): what scheduling,
+  transfers, reading and writing leave;
+* peak memory: the client's peak RSS, and the largest worker RSS seen (sampled every 0.2 s).
+
+Run ``python benchmarks/bench_corpus.py [--frames N] [--workers N] [--repeat K]``; for the
+flat-memory check run it with ``--frames 100000 --repeat 0`` (the command only).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+import data_synthetic
+import fitting
+from _common import ROOT, table
+from fitting import _corpus
+from fitting.readers import read_contours, write_contours_csv
+
+PER_FILE = 256
+
+
+def make_corpus(folder: Path, n: int) -> list[Path]:
+    from reader_samples import write_getcontours  # with the tests (on the path via _common)
+
+    shapes = data_synthetic.vowel_sequence(32, noise_mm=0.0, seed=7)[0]
+    rng = np.random.default_rng(7)
+    files = []
+    for f, start in enumerate(range(0, n, PER_FILE)):
+        frames = {str(i): shapes[(start + i) % len(shapes)]
+                  + rng.normal(0.0, 0.3, shapes[(start + i) % len(shapes)].shape)
+                  for i in range(min(PER_FILE, n - start))}
+        if f % 2 == 0:
+            path = folder / f"take{f:04d}.csv"
+            write_contours_csv(frames, path)
+        else:
+            path = write_getcontours(folder / f"take{f:04d}.txt", frames)
+        files.append(path)
+    return files
+
+
+class RssSampler:
+    """Largest RSS of the processes below this one (the workers), sampled in a thread."""
+
+    def __init__(self, pid: int | None = None):
+        import psutil
+
+        self.proc = psutil.Process(pid or os.getpid())
+        self.peak_children = 0
+        self.peak_self = 0
+        self._stop = threading.Event()
+        self._t = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self):
+        import psutil
+
+        while not self._stop.is_set():
+            try:
+                self.peak_self = max(self.peak_self, self.proc.memory_info().rss)
+                for c in self.proc.children(recursive=True):
+                    self.peak_children = max(self.peak_children, c.memory_info().rss)
+            except psutil.Error:
+                pass
+            self._stop.wait(0.2)
+
+    def __enter__(self):
+        self._t.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._t.join()
+
+
+def pool_run(files: list[Path], out: Path, workers: int) -> float:
+    """``fit_contours(workers=N)`` over the corpus, reading and writing included: frames/s."""
+    import pandas as pd
+
+    t0 = time.perf_counter()
+    rows, n = [], 0
+    for path in files:
+        frames = read_contours(path)
+        results = fitting.fit_contours(list(frames.values()), workers=workers)
+        rows.append(pd.DataFrame({
+            "source": str(path), "frame": list(frames),
+            "rms_mm": [r.rms_mm for r in results], "max_mm": [r.max_mm for r in results],
+            "converged": [r.converged for r in results],
+            "message": [r.message for r in results]}))
+        n += len(results)
+    pd.concat(rows).to_parquet(out)
+    return n / (time.perf_counter() - t0)
+
+
+def corpus_run(folder: Path, out: Path, client) -> _corpus.CorpusSummary:
+    shutil.rmtree(out, ignore_errors=True)
+    return fitting.fit_corpus(folder, out, client=client)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--frames", type=int, default=2048)
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--repeat", type=int, default=2, help="alternating engine pairs")
+    args = ap.parse_args()
+    n, w = args.frames, args.workers
+    tmp = Path(tempfile.mkdtemp(prefix="bench_corpus"))
+    try:
+        folder = tmp / "corpus"
+        folder.mkdir()
+        files = make_corpus(folder, n)
+        rows = []
+        # 1. the command, in a fresh process
+        env = dict(os.environ, PYTHONPATH=str(ROOT))
+        with RssSampler() as rss:
+            t0 = time.perf_counter()
+            done = subprocess.run(
+                [sys.executable, "-c", "import sys; from jtongue.cli import main; sys.exit(main())",
+                 "corpus", "fit", str(folder), "--out",
+                 str(tmp / "cmd.parquet"), "--workers", str(w), "--quiet"],
+                env=env, capture_output=True, text=True)
+            t_cmd = time.perf_counter() - t0
+        if done.returncode != 0:
+            raise SystemExit(f"jtongue corpus fit failed:\n{done.stderr}")
+        own = done.stdout.strip().splitlines()[0]
+        rows.append((f"jtongue corpus fit, {n} frames, --workers {w} (whole command)",
+                     f"{t_cmd:.1f} s", f"{n / t_cmd:.0f} frames/s"))
+        rows.append(("  its summary (first chunk to last partition)", "", own))
+        rows.append(("  peak RSS of its largest process (client or worker)",
+                     f"{rss.peak_children / 2**20:.0f} MiB", ""))
+        if args.repeat > 0:
+            from distributed import Client
+
+            cluster = _corpus.local_cluster(w)
+            client = Client(cluster)
+            # warm both engines (worker start, compiled programs loaded)
+            corpus_run(folder, tmp / "warm.parquet", client)
+            pool_run(files[:w], tmp / "warm_pool.parquet", w)
+            dask_rates, pool_rates, busy = [], [], []
+            for _ in range(args.repeat):
+                s = corpus_run(folder, tmp / "dask.parquet", client)
+                dask_rates.append(s.frames_per_second)
+                busy.append(s.busy)
+                pool_rates.append(pool_run(files, tmp / "pool.parquet", w))
+            client.close()
+            cluster.close()
+            fitting.close_workers()
+            d, p = np.median(dask_rates), np.median(pool_rates)
+            rows.append((f"fit_corpus, LocalCluster of {w} (warm)",
+                         ", ".join(f"{r:.0f}" for r in dask_rates), f"median {d:.0f} frames/s"))
+            rows.append((f"fit_contours(workers={w}) per file + Parquet (warm)",
+                         ", ".join(f"{r:.0f}" for r in pool_rates), f"median {p:.0f} frames/s"))
+            rows.append(("ratio Dask / pool", "", f"{d / p:.2f}"))
+            rows.append(("workers' time inside fits (busy)",
+                         ", ".join(f"{b:.3f}" for b in busy), ""))
+        peak_self = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        rows.append(("peak RSS of this process (client)", f"{peak_self:.0f} MiB", ""))
+        print(table(rows, ("what", "time / values", "rate")))
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
