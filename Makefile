@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench venv clean system-deps
+.PHONY: demo test lint bench venv clean system-deps node-deps
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -25,7 +25,13 @@ system-deps:
 demo: $(STAMP)
 	$(BIN)/jtongue demo --out out
 
-test: $(STAMP)
+# Optional: the Khronos glTF validator (npm package gltf-validator, package.json) that the GLB
+# tests run through node; without npm, or offline, those checks are skipped.
+node-deps:
+	-@test -f node_modules/gltf-validator/package.json || ! command -v npm >/dev/null 2>&1 || \
+	  npm ci --silent --no-audit --no-fund || true
+
+test: $(STAMP) node-deps
 	$(BIN)/python -m pytest -n 2 -q
 
 lint: $(STAMP)
@@ -35,4 +41,4 @@ bench: $(STAMP)
 	for f in benchmarks/bench_*.py; do $(BIN)/python $$f || exit 1; done
 
 clean:
-	rm -rf $(VENV) .jax_cache out
+	rm -rf $(VENV) .jax_cache out node_modules

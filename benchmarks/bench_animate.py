@@ -1,6 +1,7 @@
 """Animation benchmark: a 3 s utterance at 30 fps, tracks -> meshes, then video.
 
-Target: tracks -> 90 meshes (pass 1, tessellation, pass 2) in <= 10 s on 2 cores.  The
+Target: tracks -> 90 meshes (pass 1, tessellation, pass 2) in <= 10 s on 2 cores; with the
+fixed-topology mesher (one template carried onto every frame) >= 60 frames/s.  The
 baseline is plain tessellation of the same 90 coarticulated parameter sets, one after the other,
 without penetration passes; the table gives the pipeline's ratios against it.  Video rendering
 (matplotlib) and encoding (ffmpeg) are reported separately.
@@ -67,6 +68,23 @@ def main() -> None:
         dt = best(run)
         assert len(frames) == n and all(f.mesh.is_watertight for f in frames)
         rows.append((f"pipeline, {workers} thread{'s' if workers > 1 else ''}", dt))
+    # Fixed topology: one template (of frame 0) carried onto every frame, in the same
+    # pipeline (pass 1, carry, pass 2).  The template is made once per shape and cached, as
+    # for a speaker, so its cost is timed on its own; the warm-up compiles the carry.
+    t0 = time.perf_counter()
+    fixed = animate(tracks, mesher="fixed")
+    fixed.template  # noqa: B018
+    t_template = time.perf_counter() - t0
+    list(fixed.frames(workers=2))
+    fixed_frames: list = []
+
+    def run_fixed():
+        fixed_frames[:] = list(animate(tracks, mesher="fixed").frames(workers=2))
+
+    t_fixed = best(run_fixed)
+    carried = animate(tracks, mesher="fixed").carried
+    t_carry = best(lambda: animate(tracks, mesher="fixed").carried)
+    assert len(fixed_frames) == n
     # The same at 1 mm (finer meshes), after its own warm-up.
     fine = animate(tracks, spacing_mm=1.0)
     list(fine.frames(workers=2, stop=4))
@@ -103,6 +121,16 @@ def main() -> None:
           f"{t_render / base:12.2f}")
     print(f"{'video encode (ffmpeg, H.264)':34s} {t_encode:9.2f} {n / t_encode:9.1f} "
           f"{t_encode / base:12.2f}")
+    print(f"{'fixed topology, 2 threads':34s} {t_fixed:9.2f} {n / t_fixed:9.1f} "
+          f"{t_fixed / base:12.2f}")
+    print(f"{'  of which the carry (1 program)':34s} {t_carry:9.2f} {n / t_carry:9.1f} "
+          f"{t_carry / base:12.2f}")
+    fast = "meets" if n / t_fixed >= 60.0 else "MISSES"
+    print(f"fixed topology: {n / t_fixed:.1f} frames/s tracks -> meshes ({fast} the 60 frames/s "
+          f"target); {len(carried.vertices[0])} vertices every frame, worst vertex residual "
+          f"{carried.max_residual_mm.max():.2e} mm, smallest angle "
+          f"{carried.min_angle_deg.min():.1f} deg, fallback frames "
+          f"{list(carried.fallback_frames)}; template (once per shape) {t_template:.1f} s")
     best = min(dt for _, dt in rows)
     verdict = "meets" if best <= 10.0 else "MISSES"
     print(f"tracks -> meshes: {best:.2f} s for {n} frames ({verdict} the 10 s target); "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 
 import numpy as np
@@ -133,7 +134,7 @@ def test_reading_bad_cues_names_the_file(tmp_path):
     bad.write_text("0.00\tX\nzero\tA\n")
     with pytest.raises(ValueError, match="line 2"):
         read_mouth_cues(bad)
-    with pytest.raises(ValueError, match="use a .tsv or .json"):
+    with pytest.raises(ValueError, match=r"use a \.tsv, \.json, \.xml or \.dat"):
         write_mouth_cues(tmp_path / "m.txt", [MouthCue(0.0, 0.1, "X")])
 
 
@@ -178,3 +179,123 @@ def test_visemes_of_tracks_use_their_frames_and_write_json_and_csv(tmp_path):
     assert rows[0].split(",") == ["time", *VISEMES] and len(rows) == tracks.n_frames + 1
     with pytest.raises(ValueError, match="use a .json or .csv"):
         v.save(tmp_path / "v.txt")
+
+
+# ---------------------------------------------------------------------- Rhubarb .dat / .xml
+@functools.lru_cache(maxsize=1)
+def _some_cues() -> tuple[MouthCue, ...]:
+    return tuple(_cues([("PAU", 0.1), ("M", 0.08), ("AA", 0.2), ("F", 0.1), ("UW", 0.17),
+                  ("PAU", 0.3)]))
+
+
+def test_moho_dat_has_rhubarbs_layout_and_reads_back(tmp_path):
+    cues = _some_cues()
+    text = lipsync.rhubarb_dat(cues, fps=100)
+    lines = text.splitlines()
+    assert lines[0] == "MohoSwitch1"
+    # frames from 1 at 100 fps: a cue at t starts on frame 1 + 100 t; the end gets the rest
+    assert lines[1] == f"1 {cues[0].shape}"
+    assert lines[-1] == f"{1 + round(cues[-1].end * 100)} X"
+    assert [int(x.split()[0]) for x in lines[1:-1]] == [1 + round(c.start * 100) for c in cues]
+    back = read_mouth_cues(write_mouth_cues(tmp_path / "m.dat", cues, fps=100), fps=100)
+    assert [(b.shape, round(b.start, 2), round(b.end, 2)) for b in back] == \
+        [(c.shape, c.start, c.end) for c in cues]
+    # Preston Blair names, and cues closer than a frame dropped as Rhubarb drops them
+    pb = lipsync.rhubarb_dat(cues, fps=24, preston_blair=True).splitlines()
+    assert pb[-1].endswith(" rest") and {x.split()[1] for x in pb[1:]} <= set(
+        lipsync.PRESTON_BLAIR.values())
+    frames = [int(x.split()[0]) for x in pb[1:]]
+    assert frames == sorted(set(frames)) and len(frames) <= len(cues) + 1
+    back24 = read_mouth_cues(write_mouth_cues(tmp_path / "p.dat", cues, fps=24,
+                                              preston_blair=True), fps=24)
+    assert all(b.shape in "ABCDEFGHX" for b in back24)
+    # without the extended X the closing shape is A
+    assert lipsync.rhubarb_dat(cues, fps=30, extended_shapes="GH").splitlines()[-1].endswith(
+        " A")
+
+
+def test_moho_dat_frame_rate_and_file_errors(tmp_path):
+    cues = _some_cues()
+    with pytest.raises(ValueError, match="between 24 and 100 fps"):
+        lipsync.rhubarb_dat(cues, fps=10)
+    path = write_mouth_cues(tmp_path / "m.dat", cues)
+    with pytest.raises(ValueError, match="frame rate"):
+        read_mouth_cues(path)
+    bad = tmp_path / "bad.dat"
+    bad.write_text("1 A\n5 X\n")
+    with pytest.raises(ValueError, match="MohoSwitch1"):
+        read_mouth_cues(bad, fps=24)
+    bad.write_text("MohoSwitch1\n1 A\nfive X\n")
+    with pytest.raises(ValueError, match="line 3"):
+        read_mouth_cues(bad, fps=24)
+
+
+def test_rhubarb_xml_has_rhubarbs_layout_and_reads_back(tmp_path):
+    import xml.etree.ElementTree as ET
+
+    cues = _some_cues()
+    text = lipsync.rhubarb_xml(cues, sound_file="a&b.wav")
+    assert text.startswith('<?xml version="1.0" encoding="utf-8"?>\n<rhubarbResult>\n'
+                           '  <metadata>\n    <soundFile>a&amp;b.wav</soundFile>\n')
+    root = ET.fromstring(text)
+    assert root.find("metadata/duration").text == f"{cues[-1].end:.2f}"
+    first = root.find("mouthCues/mouthCue")
+    assert first.attrib == {"start": "0.00", "end": f"{cues[0].end:.2f}"}
+    back = read_mouth_cues(write_mouth_cues(tmp_path / "m.xml", cues))
+    assert [(b.shape, b.start, b.end) for b in back] == [(c.shape, c.start, c.end) for c in cues]
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<notRhubarb/>")
+    with pytest.raises(ValueError, match="not Rhubarb XML"):
+        read_mouth_cues(bad)
+    with pytest.raises(ValueError, match=r"\.tsv, \.json, \.xml or \.dat"):
+        write_mouth_cues(tmp_path / "m.txt", cues)
+
+
+# ---------------------------------------------------------------------- viseme names
+def test_viseme_names_map_to_rpm_and_arkit(tmp_path):
+    v = viseme_weights(_timeline(), np.arange(0, 1.0, 1 / 30))
+    rpm = v.renamed("rpm")
+    assert rpm.names[:3] == ("viseme_sil", "viseme_PP", "viseme_FF")
+    assert rpm.names[-3:] == ("viseme_I", "viseme_O", "viseme_U")
+    np.testing.assert_array_equal(rpm.weights, v.weights)
+    ark = v.renamed("arkit")
+    assert ark.names == lipsync.ARKIT_SHAPES and ark.weights.shape == (len(v.times), 20)
+    m = lipsync.arkit_matrix()
+    np.testing.assert_allclose(ark.weights, v.weights @ m)
+    col = {n: i for i, n in enumerate(ark.names)}
+    aa, ou = VISEMES.index("aa"), VISEMES.index("ou")
+    assert m[aa, col["jawOpen"]] == max(m[:, col["jawOpen"]])  # aa opens the jaw most
+    assert m[ou, col["mouthPucker"]] == max(m[:, col["mouthPucker"]])
+    assert m[VISEMES.index("TH"), col["tongueOut"]] > 0
+    assert m[:, col["mouthStretchLeft"]].tolist() == m[:, col["mouthStretchRight"]].tolist()
+    assert not m[VISEMES.index("sil")].any()
+    header = ark.save(tmp_path / "a.csv").read_text().splitlines()[0]
+    assert header == "time," + ",".join(lipsync.ARKIT_SHAPES)
+    doc = json.loads(rpm.to_json())
+    assert doc["names"] == "rpm" and doc["visemes"][-1] == "viseme_U"
+    with pytest.raises(ValueError, match="unknown viseme names"):
+        v.renamed("vrchat")
+    with pytest.raises(ValueError, match="only an Oculus"):
+        rpm.renamed("arkit")
+
+
+def test_animate_writes_moho_dat_and_renamed_visemes(tmp_path, capsys):
+    from jtongue.cli import main
+
+    timing = tmp_path / "t.tsv"
+    timing.write_text("phoneme\tstart\tend\nPAU\t0\t0.1\nM\t0.1\t0.2\nAA\t0.2\t0.4\n"
+                      "PAU\t0.4\t0.5\n")
+    dat, csv_path = tmp_path / "m.dat", tmp_path / "v.csv"
+    assert main(["animate", "--phonemes", str(timing), "--no-video", "--fps", "25",
+                 "--rhubarb", str(dat), "--preston-blair", "--visemes", str(csv_path),
+                 "--viseme-names", "rpm", "--no-progress"]) == 0
+    lines = dat.read_text().splitlines()
+    assert lines[0] == "MohoSwitch1" and lines[-1].split()[1] == "rest"
+    back = read_mouth_cues(dat, fps=25)  # the animation's 25 fps is the .dat's frame rate
+    assert back[-1].end == pytest.approx(0.5, abs=0.04)
+    assert csv_path.read_text().splitlines()[0].split(",")[1:3] == ["viseme_sil", "viseme_PP"]
+    capsys.readouterr()
+    assert main(["animate", "--phonemes", str(timing), "--no-video", "--rhubarb",
+                 str(tmp_path / "x.dat"), "--dat-fps", "12"]) == 2
+    assert "between 24 and 100 fps" in capsys.readouterr().err
+    assert not (tmp_path / "x.dat").exists()

@@ -77,7 +77,8 @@ def test_volume_kept_from_the_orientation_test_is_trimeshs_volume(default_mesh):
 def test_save_writes_each_format_readable_back(tmp_path, default_mesh, suffix):
     path = default_mesh.save(tmp_path / f"t{suffix}")
     back = trimesh.load(path, force="mesh", process=True)
-    assert abs(back.volume - default_mesh.volume) < 1e-3 * default_mesh.volume
+    unit = 1e-9 if suffix == ".glb" else 1.0  # m^3 per mm^3: GLB is in metres, the rest in mm
+    assert abs(back.volume - unit * default_mesh.volume) < 1e-3 * unit * default_mesh.volume
     assert [p.name for p in tmp_path.iterdir()] == [f"t{suffix}"]  # no temp file left
 
 
@@ -175,7 +176,7 @@ def test_section_through_vertices_on_the_plane_is_one_clean_loop():
 def test_tessellate_modules_import_each_other_in_one_direction():
     """Sibling imports of jtongue/tessellate, at any depth (also inside functions), form no
     cycle: each module uses only modules above it in this order."""
-    order = ["_mesh", "_kernels", "_marching", "_shrinkwrap", "_tessellate"]
+    order = ["_gltf", "_mesh", "_kernels", "_marching", "_shrinkwrap", "_carry", "_tessellate"]
     folder = Path(jtongue.__file__).parent / "tessellate"
     assert sorted(p.stem for p in folder.glob("_*.py") if p.stem != "__init__") == sorted(order)
     for i, name in enumerate(order):

@@ -24,27 +24,51 @@ from ._audio import (
     check_recording as check_recording,
     read_recording as read_recording,
 )
+from ._blendshapes import (
+    OCULUS_TARGETS as OCULUS_TARGETS,
+    TONGUE_OUT_TIP_MM as TONGUE_OUT_TIP_MM,
+    VISEME_PHONEMES as VISEME_PHONEMES,
+    Rig as Rig,
+    build_rig as build_rig,
+    tongue_out_row as tongue_out_row,
+)
 from ._frame import AnimationFrame as AnimationFrame
-from ._gltf import TONGUE_RGBA as TONGUE_RGBA, animated_glb as animated_glb
+from ._gltf import (
+    TONGUE_RGBA as TONGUE_RGBA,
+    animated_glb as animated_glb,
+    morph_glb as morph_glb,
+)
 from ._lipsync import (
+    ARKIT_OF_VISEME as ARKIT_OF_VISEME,
+    ARKIT_SHAPES as ARKIT_SHAPES,
     BASIC_SHAPE as BASIC_SHAPE,
+    DAT_FPS_RANGE as DAT_FPS_RANGE,
+    DEFAULT_DAT_FPS as DEFAULT_DAT_FPS,
     LIP_LINE_Y_MM as LIP_LINE_Y_MM,
+    MOUTH_CUE_SUFFIXES as MOUTH_CUE_SUFFIXES,
+    PRESTON_BLAIR as PRESTON_BLAIR,
     REST_HALF_WIDTH_MM as REST_HALF_WIDTH_MM,
     REST_THICKNESS_MM as REST_THICKNESS_MM,
+    RPM_VISEMES as RPM_VISEMES,
     SHAPE_DESCRIPTIONS as SHAPE_DESCRIPTIONS,
     SHAPE_PROTOTYPES as SHAPE_PROTOTYPES,
     SHAPES as SHAPES,
+    VISEME_NAME_STYLES as VISEME_NAME_STYLES,
     VISEME_OF as VISEME_OF,
     VISEMES as VISEMES,
     LipShape as LipShape,
     MouthCue as MouthCue,
     VisemeTrack as VisemeTrack,
+    arkit_matrix as arkit_matrix,
     lip_outline as lip_outline,
     lip_shape as lip_shape,
     mouth_cues as mouth_cues,
     read_mouth_cues as read_mouth_cues,
+    rhubarb_dat as rhubarb_dat,
     rhubarb_json as rhubarb_json,
     rhubarb_tsv as rhubarb_tsv,
+    rhubarb_xml as rhubarb_xml,
+    viseme_names as viseme_names,
     viseme_weights as viseme_weights,
     write_mouth_cues as write_mouth_cues,
 )

@@ -13,7 +13,9 @@ The pipeline of paper §4 and §5, one frame at a time:
 3. Optional **volume keeping** (:func:`jtongue.geometry.solve_volume`): the iso-value ``V0`` of
    each frame is chosen so that the surface encloses the volume of frame 0 (off by default;
    the paper keeps only the skeleton triangle areas).
-4. **Tessellation** (:func:`jtongue.tessellate`, marching cubes, 1.5 mm by default).
+4. **Tessellation** (:func:`jtongue.tessellate`, marching cubes, 1.5 mm by default; or
+   ``mesher="fixed"``: one template carried onto every frame, the same vertices every frame,
+   :func:`jtongue.tessellate.carry_template`).
 5. **Penetration pass 2** (:func:`jtongue.geometry.project_into`): mesh vertices still
    outside the true palate are projected onto it.
 
@@ -31,6 +33,7 @@ import math
 import os
 import shutil
 import tempfile
+import threading
 import time
 from collections import deque
 from collections.abc import Iterable, Iterator, Mapping
@@ -47,9 +50,16 @@ from .._io import write_bytes_atomic
 from .._padding import bucket
 from ..coarticulation import Tracks, au_columns, au_dict, coarticulate, frame_times
 from ..geometry import Palate, correct_skeleton, project_into
-from ..model import FIELDS, ShapeParams, skeleton
+from ..model import FIELDS, ShapeParams, host_params, skeleton
 from ..speech import Timeline
-from ..tessellate import MESH_FORMATS, Mesh, tessellate
+from ..tessellate import (
+    MESH_FORMATS,
+    CarriedMeshes,
+    Mesh,
+    carry_template,
+    template_mesh,
+    tessellate,
+)
 from ._frame import AnimationFrame
 
 #: Default marching-cubes spacing of animation frames, mm (1 mm costs about twice as much).
@@ -155,7 +165,7 @@ class Animation:
         Volume every frame is given by volume keeping; ``None`` when it is off
         (``info["volume_mode"]``: ``"widths"`` for a speaker, ``"V0"`` otherwise).
     mesher : str
-        ``"marching-cubes"`` or ``"shrinkwrap"``.
+        ``"marching-cubes"``, ``"shrinkwrap"`` or ``"fixed"`` (:attr:`carried`).
     segments : (N,) int array
         Timeline segment sounding at each frame.
     info : dict
@@ -199,17 +209,13 @@ class Animation:
         """(M, 23) parameters at any ``times`` (s): interpolation, pass 1 and the speaker's
         volume (as :attr:`params`)."""
         raw = interpolate_params(self.tracks, times)
-        p = pass1(raw, self.palate, margin=self.margin,
-                  lateral_margin=self.info.get("lateral_margin_mm")).params
+        estimate = None
         if self.info.get("volume_mode") == "widths":
-            from ..speaker._rows import keep_volume
-
-            p = keep_volume(p, float(self.tracks.info["speaker"]["volume_estimate_mm3"]))[0]
-        if self.info.get("volume_mode") == "widths" or "speaker" in self.tracks.info:
-            from ..speaker._rows import clear_palate
-
-            p = clear_palate(p, self.palate, CONTACT_TOLERANCE_MM)[0]
-        return p
+            estimate = float(self.tracks.info["speaker"]["volume_estimate_mm3"])
+        return _correct_rows(raw, self.palate, margin=self.margin,
+                             lateral_margin=self.info.get("lateral_margin_mm"),
+                             volume_estimate=estimate,
+                             clear=_speaker_info(self.tracks) is not None)[1]
 
     def skeleton_at(self, times: Any) -> np.ndarray:
         """(M, 10, 3) skeleton points (mm) at any ``times`` (s), after pass 1."""
@@ -226,6 +232,9 @@ class Animation:
 
     def frame_params(self, k: int) -> ShapeParams:
         """Parameters of frame ``k`` after pass 1 (before volume keeping)."""
+        if self.mesher == "fixed":
+            # NumPy leaves: 23 device slices cost about 5 ms, more than a carried frame
+            return host_params(self.params[k], validate=False)
         return ShapeParams.from_vector(jnp.asarray(self.params[k]))
 
     # ------------------------------------------------------------------ frames
@@ -242,7 +251,7 @@ class Animation:
             res = solve_volume(p, self.rest_volume_mm3, spacing_mm=self.spacing_mm)
             p, mesh, volume_error = res.params, res.mesh, res.relative_error
         else:
-            mesh = self.tessellate(p)
+            mesh = self.carried.mesh(k) if self.mesher == "fixed" else self.tessellate(p)
             if self.rest_volume_mm3 is not None:
                 volume_error = float(mesh.volume / self.rest_volume_mm3 - 1.0)
         mesh = project_into(mesh, self.palate)
@@ -259,7 +268,31 @@ class Animation:
         """The mesh of one frame's parameters with the animation's mesher."""
         if self.mesher == "shrinkwrap":
             return tessellate(params, "shrinkwrap")
+        if self.mesher == "fixed":
+            return carry_template(self.template, [params]).mesh(0)
         return tessellate(params, spacing_mm=self.spacing_mm)
+
+    @property
+    def template(self) -> Mesh:
+        """The fixed-topology template: :func:`jtongue.tessellate.template_mesh` of frame 0
+        (after pass 1, the utterance's rest pose), made once per shape."""
+        return _template(tuple(float(v) for v in self.params[0]))
+
+    @property
+    def carried(self) -> CarriedMeshes:
+        """Every frame's fixed-topology mesh (``mesher="fixed"``): the template carried
+        through the frames in one compiled pass; ``info["fallback_frames"]`` lists the frames
+        re-tessellated instead (their reasons are logged)."""
+        with _CARRY_LOCK:
+            done = self.__dict__.get("_carried")
+            if done is None:
+                done = carry_template(self.template, self.params,
+                                      fallback_spacing_mm=self.spacing_mm)
+                self.__dict__["_carried"] = done
+                self.info["fallback_frames"] = list(done.fallback_frames)
+                self.info["fallback_reasons"] = {int(k): v for k, v in
+                                                 done.fallback_reasons.items()}
+        return done
 
     def frames(self, *, workers: int = 2, start: int = 0,
                stop: int | None = None) -> Iterator[AnimationFrame]:
@@ -269,6 +302,8 @@ class Animation:
         two cores give nearly twice the frame rate; a few frames are computed ahead.
         """
         stop = self.n_frames if stop is None else min(stop, self.n_frames)
+        if self.mesher == "fixed":
+            self.carried  # noqa: B018  (all frames in one pass, before the pool starts)
         if workers <= 1:
             for k in range(start, stop):
                 yield self.frame(k)
@@ -309,8 +344,21 @@ class Animation:
                        fps=float(self.fps), info=info)
 
 
+#: Fixed-topology templates by shape (frame 0 of an animation): a template costs seconds.
+_TEMPLATES: dict[tuple[float, ...], Mesh] = {}
+_CARRY_LOCK = threading.Lock()
+
+
+def _template(row: tuple[float, ...]) -> Mesh:
+    if row not in _TEMPLATES:
+        if len(_TEMPLATES) >= 4:
+            _TEMPLATES.pop(next(iter(_TEMPLATES)))
+        _TEMPLATES[row] = template_mesh(ShapeParams.from_vector(jnp.asarray(row)))
+    return _TEMPLATES[row]
+
+
 #: Tessellators of the frames (``--mesher``).
-MESHERS = ("marching-cubes", "shrinkwrap")
+MESHERS = ("marching-cubes", "shrinkwrap", "fixed")
 #: Pass-1 margin of a speaker's tracks per mm of its thickness ``rho / V0``: the surface lies
 #: at least one offset beyond every skeleton point, so a skeleton kept one offset inside the
 #: palate has its surface at the palate where the tongue touches it, and pass 2 flattens only
@@ -328,6 +376,39 @@ _SETTLE_ROUNDS = 3
 def _speaker_info(tracks: Tracks) -> dict | None:
     info = tracks.info.get("speaker")
     return dict(info) if isinstance(info, Mapping) else None
+
+
+def _correct_rows(rows: np.ndarray, palate: Palate, *, margin: float | None,
+                  lateral_margin: float | None, volume_estimate: float | None,
+                  clear: bool) -> tuple[Pass1, np.ndarray, list[int]]:
+    """Pass 1, then the speaker's volume (``volume_estimate``, by the lateral widths), then,
+    for a speaker's tracks (``clear``), palate clearing, repeated until they settle.
+
+    Returns the first pass 1 (its diagnostics), the corrected rows and the frames the
+    clearing moved.  :func:`animate` and :meth:`Animation.params_at` both use it.
+    """
+    from ..speaker._rows import clear_palate, keep_volume
+
+    first = pass1(rows, palate, margin=margin, lateral_margin=lateral_margin)
+    params = first.params
+    if volume_estimate is not None:
+        params = keep_volume(params, volume_estimate)[0]
+    cleared: list[int] = []
+    if clear:
+        # The clearing moves a frame rigidly, which pass 1 may then see closer to the palate
+        # elsewhere: the three run again on the frames that moved, until none does (a fixed
+        # point, so that animating the written tracks again changes nothing).
+        for _ in range(_SETTLE_ROUNDS):
+            params, shift, _ = clear_palate(params, palate, CONTACT_TOLERANCE_MM)
+            moved = np.any(np.abs(shift) > 0, axis=1)
+            cleared = sorted(set(cleared) | {int(k) for k in np.flatnonzero(moved)})
+            again = pass1(params, palate, margin=margin, lateral_margin=lateral_margin)
+            if not again.changed.any():
+                break
+            params = again.params
+            if volume_estimate is not None:
+                params = keep_volume(params, volume_estimate)[0]
+    return first, params, cleared
 
 
 def animate(source: Tracks | Timeline, *, fps: float | None = None, model: str = "lookahead",
@@ -367,9 +448,12 @@ def animate(source: Tracks | Timeline, *, fps: float | None = None, model: str =
         The volume to keep, mm^3 (implies ``keep_volume``).
     speaker : Speaker, optional
         The speaker of a timeline's tongue targets (default: the bundled speaker).
-    mesher : {"marching-cubes", "shrinkwrap"}
-        Tessellator of the frames: marching cubes at ``spacing_mm``, or the paper's adaptive
-        shrink-wrap (:func:`jtongue.tessellate.shrinkwrap`).
+    mesher : {"marching-cubes", "shrinkwrap", "fixed"}
+        Tessellator of the frames: marching cubes at ``spacing_mm``, the paper's adaptive
+        shrink-wrap (:func:`jtongue.tessellate.shrinkwrap`), or ``"fixed"``: one template of
+        frame 0 carried onto every frame, the same vertices in the same order
+        (:func:`jtongue.tessellate.carry_template`; a frame that fails its checks is made by
+        marching cubes at ``spacing_mm`` and listed in ``info["fallback_frames"]``).
 
     Returns
     -------
@@ -414,41 +498,25 @@ def animate(source: Tracks | Timeline, *, fps: float | None = None, model: str =
     same = tracks.times.shape == times.shape and np.allclose(tracks.times, times, atol=1e-12)
     coart = tracks.params.copy() if same else interpolate_params(tracks, times)
     aus = tracks.au_matrix_at(times)
-    corrected = pass1(coart, palate, margin=margin, lateral_margin=lateral_margin)
-    params = corrected.params
     rest = None
     volume_mode = None
+    estimate = None
     if keep_volume is None:
         keep_volume = who is not None
     if who is not None and keep_volume and rest_volume_mm3 is None:
-        from ..speaker._rows import keep_volume as keep_rows_volume
-
-        params = keep_rows_volume(params, float(who["volume_estimate_mm3"]))[0]
+        estimate = float(who["volume_estimate_mm3"])
         rest, volume_mode = float(who["volume_mm3"]), "widths"
     elif keep_volume or rest_volume_mm3 is not None:
+        volume_mode = "V0"
+    corrected, params, cleared = _correct_rows(coart, palate, margin=margin,
+                                               lateral_margin=lateral_margin,
+                                               volume_estimate=estimate, clear=who is not None)
+    if volume_mode == "V0":
         if rest_volume_mm3 is None:
-            p0 = ShapeParams.from_vector(jnp.asarray(params[0]))
+            p0 = ShapeParams.from_vector(jnp.asarray(corrected.params[0]))
             rest = tessellate(p0, spacing_mm=spacing).volume
         else:
             rest = check_positive("rest_volume_mm3", rest_volume_mm3)
-        volume_mode = "V0"
-    cleared: list[int] = []
-    if who is not None:
-        from ..speaker._rows import clear_palate, keep_volume as keep_rows_volume
-
-        # The clearing moves a frame rigidly, which pass 1 may then see closer to the palate
-        # elsewhere: the three run again on the frames that moved, until none does (a fixed
-        # point, so that animating the written tracks again changes nothing).
-        for _ in range(_SETTLE_ROUNDS):
-            params, shift, _ = clear_palate(params, palate, CONTACT_TOLERANCE_MM)
-            moved = np.any(np.abs(shift) > 0, axis=1)
-            cleared = sorted(set(cleared) | {int(k) for k in np.flatnonzero(moved)})
-            again = pass1(params, palate, margin=margin, lateral_margin=lateral_margin)
-            if not again.changed.any():
-                break
-            params = again.params
-            if volume_mode == "widths":
-                params = keep_rows_volume(params, float(who["volume_estimate_mm3"]))[0]
     ends = np.array([s.end for s in tracks.timeline])
     segments = np.minimum(np.searchsorted(ends, times, side="right"), len(ends) - 1)
     info = {"resampled": not same,
@@ -545,9 +613,10 @@ def _mesh_target(meshes: str | os.PathLike | None, mesh_format: str) -> tuple[Pa
 class _MeshSink:
     """Per-frame mesh files in a hidden staging folder, moved in place when all are done."""
 
-    def __init__(self, target: Path, fmt: str):
+    def __init__(self, target: Path, fmt: str, morph: bool = False):
         self.target, self.fmt = target, fmt
         self.glb = fmt == "glb"
+        self.morph = morph  # one GLB mesh with a morph target per frame (fixed topology)
         self.collected: list[Mesh] = []
         self.times: list[float] = []
         self.stage: Path | None = None
@@ -566,10 +635,11 @@ class _MeshSink:
 
     def commit(self) -> Path:
         if self.glb:
-            from ._gltf import animated_glb
+            from ._gltf import animated_glb, morph_glb
 
-            write_bytes_atomic(self.target, animated_glb(self.collected, self.times,
-                                                         name=self.target.stem))
+            write = morph_glb if self.morph else animated_glb
+            write_bytes_atomic(self.target, write(self.collected, self.times,
+                                                  name=self.target.stem))
             return self.target
         assert self.stage is not None
         self.target.mkdir(exist_ok=True)
@@ -636,7 +706,9 @@ def export(anim: Animation, *, video: str | os.PathLike | None = None,
            size: tuple[int, int] | None = None, title: str | None = None,
            sound_file: str = "", extended_shapes: str = "GHX", workers: int = 2,
            progress: bool = True,
-           frames: Iterable[AnimationFrame] | None = None) -> ExportResult:
+           frames: Iterable[AnimationFrame] | None = None, morph: bool = False,
+           viseme_names: str = "oculus", rhubarb_fps: float | None = None,
+           preston_blair: bool = False) -> ExportResult:
     """Write the animation's outputs in one pass over the frames.
 
     Parameters
@@ -647,16 +719,17 @@ def export(anim: Animation, *, video: str | os.PathLike | None = None,
         view, frontal lips driven by the AUs, phoneme caption (:mod:`jtongue.animation`).
     meshes : path, optional
         A folder (one ``frame_NNNN.<mesh_format>`` per frame; created if missing), or a
-        ``.glb`` file: one animated GLB with a node per frame.
+        ``.glb`` file: one animated GLB with a node per frame (``morph``: one mesh).
     mesh_format : {"obj", "ply", "stl", "glb"}
         Format of the frame files in a folder (``glb``: ``animation.glb`` in the folder).
     tracks : path, optional
         ``.json`` / ``.csv``: per-frame parameters (as tessellated) and AUs
         (:meth:`Animation.to_tracks`).
     rhubarb : path, optional
-        ``.tsv`` / ``.json``: Rhubarb Lip Sync mouth cues (:func:`jtongue.animation.mouth_cues`).
+        ``.tsv`` / ``.json`` / ``.xml`` / ``.dat`` (Moho switch data): Rhubarb Lip Sync mouth
+        cues (:func:`jtongue.animation.mouth_cues`).
     visemes : path, optional
-        ``.json`` / ``.csv``: Oculus 15-viseme weights per frame.
+        ``.json`` / ``.csv``: viseme weights per frame (Oculus 15, or ``viseme_names``).
     audio_wav : bytes, optional
         A WAV file's bytes to mux into the video (espeak-ng's speech).
     size : (width, height), optional
@@ -674,6 +747,17 @@ def export(anim: Animation, *, video: str | os.PathLike | None = None,
     frames : iterable of AnimationFrame, optional
         Frames already made by :meth:`Animation.frames` (all of them, in order), to write
         without tessellating again.
+    morph : bool
+        With a ``.glb`` ``meshes``: one mesh, frame 0 the base and a morph target per later
+        frame, played by a LINEAR weights animation; the frames must share one topology (a
+        fixed-topology mesher).
+    viseme_names : {"oculus", "rpm", "arkit"}
+        Column names of ``visemes`` (:func:`jtongue.animation.viseme_names`).
+    rhubarb_fps : float, optional
+        Frame rate of a ``.dat`` mouth-cue file (default: the animation's, within Rhubarb's
+        24 .. 100 fps, else 24).
+    preston_blair : bool
+        Preston Blair shape names in a ``.dat`` file.
 
     Returns
     -------
@@ -690,10 +774,16 @@ def export(anim: Animation, *, video: str | os.PathLike | None = None,
 
     check_output(video, VIDEO_SUFFIXES, "video")
     check_output(tracks, (".json", ".csv"), "tracks")
-    check_output(rhubarb, (".tsv", ".json"), "mouth cues")
+    check_output(rhubarb, lipsync.MOUTH_CUE_SUFFIXES, "mouth cues")
     check_output(visemes, (".json", ".csv"), "visemes")
     lipsync._check_extended(extended_shapes)
+    viseme_names = lipsync.check_viseme_style(viseme_names)
+    dat_fps = lipsync.dat_fps_for(anim.fps) if rhubarb_fps is None else rhubarb_fps
+    if rhubarb is not None and Path(rhubarb).suffix.lower() == ".dat":
+        lipsync._check_dat_fps(dat_fps)
     mesh_path, fmt = _mesh_target(meshes, mesh_format)
+    if morph and mesh_path is not None and fmt != "glb":
+        raise InputError("morph targets need a .glb meshes file (or mesh_format='glb')")
     wanted = [video, mesh_path, tracks, rhubarb, visemes]
     if all(p is None for p in wanted):
         raise InputError("nothing to write: give a video, meshes, tracks, mouth cues or "
@@ -701,7 +791,7 @@ def export(anim: Animation, *, video: str | os.PathLike | None = None,
     size = check_size(size)
     t_start = time.perf_counter()
     paths: dict[str, Path] = {}
-    sink = _MeshSink(mesh_path, fmt) if mesh_path is not None else None
+    sink = _MeshSink(mesh_path, fmt, morph=morph) if mesh_path is not None else None
     writer = renderer = None
     seconds = {"frames": 0.0, "render": 0.0, "encode": 0.0}
     stats: dict[str, Any] = {"pass1_moved_frames": anim.info["pass1_moved_frames"],
@@ -738,9 +828,13 @@ def export(anim: Animation, *, video: str | os.PathLike | None = None,
     if rhubarb is not None:
         cues = lipsync.mouth_cues(anim.tracks, extended_shapes=extended_shapes)
         paths["rhubarb"] = lipsync.write_mouth_cues(rhubarb, cues, sound_file=sound_file,
-                                                    extended_shapes=extended_shapes)
+                                                    extended_shapes=extended_shapes,
+                                                    fps=dat_fps, preston_blair=preston_blair)
     if visemes is not None:
-        paths["visemes"] = lipsync.viseme_weights(anim.tracks, anim.times).save(visemes)
+        track = lipsync.viseme_weights(anim.tracks, anim.times)
+        if viseme_names != "oculus":
+            track = track.renamed(viseme_names)
+        paths["visemes"] = track.save(visemes)
     seconds["total"] = time.perf_counter() - t_start
     return ExportResult(paths=paths, n_frames=anim.n_frames, seconds=seconds, stats=stats)
 

@@ -33,7 +33,7 @@ import json
 import math
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -399,22 +399,163 @@ def rhubarb_json(cues: Sequence[MouthCue], *, sound_file: str = "") -> str:
             "  },\n  \"mouthCues\": [\n" + body + "\n  ]\n}\n")
 
 
+#: Rhubarb's Preston Blair names of its shapes (``--datUsePrestonBlair``).
+PRESTON_BLAIR = {"A": "MBP", "B": "etc", "C": "E", "D": "AI", "E": "O", "F": "U", "G": "FV",
+                 "H": "L", "X": "rest"}
+#: Frame rates Rhubarb's Moho exporter accepts (``--datFrameRate``), fps.
+DAT_FPS_RANGE = (24.0, 100.0)
+#: Rhubarb's default frame rate of the Moho switch file, fps.
+DEFAULT_DAT_FPS = 24.0
+#: Mouth-cue file suffixes :func:`write_mouth_cues` and :func:`read_mouth_cues` know.
+MOUTH_CUE_SUFFIXES = (".tsv", ".json", ".xml", ".dat")
+
+
+def _check_dat_fps(fps: float) -> float:
+    lo, hi = DAT_FPS_RANGE
+    f = float(fps)
+    if not (math.isfinite(f) and lo <= f <= hi):
+        raise InputError(f"the Moho .dat frame rate must be between {lo:g} and {hi:g} fps "
+                         f"(as in Rhubarb), got {fps}")
+    return f
+
+
+def dat_fps_for(fps: float) -> float:
+    """The Moho frame rate for an animation at ``fps``: the same when Rhubarb accepts it
+    (24 .. 100 fps), else Rhubarb's default 24."""
+    lo, hi = DAT_FPS_RANGE
+    return float(fps) if lo <= float(fps) <= hi else DEFAULT_DAT_FPS
+
+
+def _dat_frame(seconds: float, fps: float) -> int:
+    # Moho frames count from 1.  Rhubarb multiplies a double of the centiseconds, which can
+    # floor an exact boundary one frame low (0.29 s * 100 = 28.999...); the centiseconds are
+    # exact here, so a cue on a frame boundary starts on that frame.
+    cs = round(seconds * 100)
+    return 1 + math.floor(fps * cs / 100.0 + 1e-9)
+
+
+def rhubarb_dat(cues: Sequence[MouthCue], *, fps: float = DEFAULT_DAT_FPS,
+                extended_shapes: str = "GHX", preston_blair: bool = False) -> str:
+    """Rhubarb's Moho switch data (``.dat``, also read by OpenToonz).
+
+    The layout of Rhubarb's ``DatExporter``: a ``MohoSwitch1`` line, then ``frame shape`` per
+    cue at ``fps`` (frames from 1, ``1 + floor(fps * start)``; a cue that starts in the frame
+    of the previous line is left out), then the end frame with the rest shape (X, or A
+    without the extended X), one frame later when it would fall on the last cue's frame.
+
+    Parameters
+    ----------
+    cues : sequence of MouthCue
+    fps : float
+        Frame rate of the Moho scene, 24 .. 100 fps (Rhubarb's ``--datFrameRate``).
+    extended_shapes : str
+        The extended shapes in use (decides the closing shape).
+    preston_blair : bool
+        Write the Preston Blair names (``MBP etc E AI O U FV L rest``) instead of the letters
+        (Rhubarb's ``--datUsePrestonBlair``).
+    """
+    if not cues:
+        raise InputError("no mouth cues to write")
+    rate = _check_dat_fps(fps)
+    name = (lambda v: PRESTON_BLAIR[v]) if preston_blair else (lambda v: v)  # noqa: E731
+    lines = ["MohoSwitch1"]
+    last = 0
+    for c in cues:
+        frame = _dat_frame(c.start, rate)
+        if frame == last:
+            continue
+        lines.append(f"{frame} {name(c.shape)}")
+        last = frame
+    end = _dat_frame(cues[-1].end, rate)
+    if end == last:
+        end += 1
+    lines.append(f"{end} {name(_closing_shape(extended_shapes))}")
+    return "\n".join(lines) + "\n"
+
+
+def rhubarb_xml(cues: Sequence[MouthCue], *, sound_file: str = "") -> str:
+    """Rhubarb's XML: ``<rhubarbResult>`` with ``<metadata>`` (sound file, duration) and
+    ``<mouthCues>`` of ``<mouthCue start=".." end="..">shape</mouthCue>``, times to two
+    decimals, indented by two spaces as Rhubarb writes it."""
+    from xml.sax.saxutils import escape
+
+    if not cues:
+        raise InputError("no mouth cues to write")
+    body = "".join(f'    <mouthCue start="{c.start:.2f}" end="{c.end:.2f}">{c.shape}</mouthCue>\n'
+                   for c in cues)
+    return ('<?xml version="1.0" encoding="utf-8"?>\n<rhubarbResult>\n  <metadata>\n'
+            f"    <soundFile>{escape(str(sound_file))}</soundFile>\n"
+            f"    <duration>{cues[-1].end:.2f}</duration>\n  </metadata>\n  <mouthCues>\n"
+            + body + "  </mouthCues>\n</rhubarbResult>\n")
+
+
 def write_mouth_cues(path: str | os.PathLike, cues: Sequence[MouthCue], *,
-                     sound_file: str = "", extended_shapes: str = "GHX") -> Path:
-    """Write cues as Rhubarb TSV (``.tsv``) or JSON (``.json``), atomically."""
+                     sound_file: str = "", extended_shapes: str = "GHX",
+                     fps: float = DEFAULT_DAT_FPS, preston_blair: bool = False) -> Path:
+    """Write cues as Rhubarb TSV (``.tsv``), JSON (``.json``), XML (``.xml``) or Moho switch
+    data (``.dat``, at ``fps``, optionally with Preston Blair names), atomically."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".tsv":
-        write_text_atomic(path, rhubarb_tsv(cues, extended_shapes=extended_shapes))
+        text = rhubarb_tsv(cues, extended_shapes=extended_shapes)
     elif suffix == ".json":
-        write_text_atomic(path, rhubarb_json(cues, sound_file=sound_file))
+        text = rhubarb_json(cues, sound_file=sound_file)
+    elif suffix == ".xml":
+        text = rhubarb_xml(cues, sound_file=sound_file)
+    elif suffix == ".dat":
+        text = rhubarb_dat(cues, fps=fps, extended_shapes=extended_shapes,
+                           preston_blair=preston_blair)
     else:
-        raise InputError(f"cannot write mouth cues to {path}: use a .tsv or .json file")
+        raise InputError(f"cannot write mouth cues to {path}: use a "
+                         f"{', '.join(MOUTH_CUE_SUFFIXES[:-1])} or {MOUTH_CUE_SUFFIXES[-1]} file")
+    write_text_atomic(path, text)
     return path
 
 
-def read_mouth_cues(path: str | os.PathLike) -> list[MouthCue]:
-    """Read Rhubarb TSV or JSON mouth cues (ours or Rhubarb's own), validating them.
+def _xml_rows(path: Path, text: str) -> list[tuple[float, float, str]]:
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.fromstring(text)
+        cues = root.find("mouthCues")
+        if root.tag != "rhubarbResult" or cues is None:
+            raise ValueError("no <rhubarbResult><mouthCues>")
+        return [(float(c.attrib["start"]), float(c.attrib["end"]), (c.text or "").strip())
+                for c in cues.findall("mouthCue")]
+    except (ET.ParseError, KeyError, ValueError) as exc:
+        raise InputError(f"{path}: not Rhubarb XML mouth cues ({exc})") from exc
+
+
+def _dat_rows(path: Path, text: str, fps: float | None) -> list[tuple[float, float, str]]:
+    if fps is None:
+        raise InputError(f"{path}: a Moho .dat file has frame numbers only; give its frame "
+                         "rate (fps=)")
+    rate = _check_dat_fps(fps)
+    letters = {v: k for k, v in PRESTON_BLAIR.items()}
+    lines = [(i, line) for i, line in enumerate(text.splitlines(), 1) if line.strip()]
+    if not lines or lines[0][1].strip() != "MohoSwitch1":
+        raise InputError(f"{path}: not Moho switch data (the first line must be MohoSwitch1)")
+    points = []
+    for i, line in lines[1:]:
+        parts = line.split()
+        try:
+            frame, shape = int(parts[0]), parts[1]
+        except (IndexError, ValueError):
+            raise InputError(f"{path} line {i}: expected 'frame shape', got {line!r}") from None
+        if frame < 1:
+            raise InputError(f"{path} line {i}: Moho frames count from 1, got {frame}")
+        points.append(((frame - 1) / rate, letters.get(shape, shape)))
+    if len(points) < 2:
+        raise InputError(f"{path}: needs at least a cue and the closing line")
+    return [(t0, t1, v) for (t0, v), (t1, _) in zip(points[:-1], points[1:], strict=True)]
+
+
+def read_mouth_cues(path: str | os.PathLike, *, fps: float | None = None) -> list[MouthCue]:
+    """Read Rhubarb TSV, JSON, XML or Moho ``.dat`` mouth cues (ours or Rhubarb's own),
+    validating them.
+
+    A ``.dat`` file has frame numbers only: its frame rate ``fps`` is needed, and its cues
+    start at ``(frame - 1) / fps``; Preston Blair names are read back as letters.
 
     Raises ``ValueError`` naming the file and line for an unknown shape, a bad time or times
     that do not increase.
@@ -424,7 +565,12 @@ def read_mouth_cues(path: str | os.PathLike) -> list[MouthCue]:
         text = path.read_text()
     except OSError as exc:
         raise InputError(f"cannot read mouth cues {path}: {exc.strerror or exc}") from exc
-    if path.suffix.lower() == ".json":
+    suffix = path.suffix.lower()
+    if suffix == ".xml":
+        rows = _xml_rows(path, text)
+    elif suffix == ".dat":
+        rows = _dat_rows(path, text, fps)
+    elif suffix == ".json":
         try:
             doc = json.loads(text)
             rows = [(float(c["start"]), float(c["end"]), str(c["value"]))
@@ -471,6 +617,80 @@ VISEME_OF: dict[str, str | tuple[str, str]] = {
 }
 
 
+#: Viseme naming styles of :func:`viseme_names` (``--viseme-names``).
+VISEME_NAME_STYLES = ("oculus", "rpm", "arkit")
+#: Ready Player Me / TalkingHead blend-shape names of the 15 visemes, in :data:`VISEMES` order
+#: (their vowels are ``viseme_I``, ``viseme_O``, ``viseme_U`` for Oculus ``ih``, ``oh``, ``ou``).
+RPM_VISEMES: tuple[str, ...] = tuple(
+    "viseme_" + {"ih": "I", "oh": "O", "ou": "U"}.get(v, v) for v in VISEMES)
+#: ARKit blend shapes (``ARFaceAnchor.BlendShapeLocation``) the viseme map uses, in the order
+#: of the weights columns: the mouth and jaw shapes, then ``tongueOut``.
+ARKIT_SHAPES: tuple[str, ...] = (
+    "jawOpen", "jawForward", "mouthClose", "mouthFunnel", "mouthPucker", "mouthStretchLeft",
+    "mouthStretchRight", "mouthSmileLeft", "mouthSmileRight", "mouthPressLeft",
+    "mouthPressRight", "mouthRollLower", "mouthRollUpper", "mouthShrugUpper",
+    "mouthShrugLower", "mouthLowerDownLeft", "mouthLowerDownRight", "mouthUpperUpLeft",
+    "mouthUpperUpRight", "tongueOut")
+#: ARKit has no visemes: each viseme is this combination of ARKit coefficients (a symmetric
+#: name stands for its Left and Right shape at the same value).  Display assumptions, chosen
+#: after the visemes' published mouth pictures: the jaw opens most for ``aa``, then ``oh``,
+#: ``E``; rounded visemes pucker or funnel; ``PP`` presses the lips, ``FF`` rolls the lower
+#: lip in under the upper teeth; ``TH`` puts the tongue tip out between the teeth.
+ARKIT_OF_VISEME: dict[str, dict[str, float]] = {
+    "sil": {},
+    "PP": {"mouthPress": 0.6, "mouthClose": 0.2},
+    "FF": {"mouthRollLower": 0.7, "mouthUpperUp": 0.25, "jawOpen": 0.05},
+    "TH": {"jawOpen": 0.15, "tongueOut": 0.35},
+    "DD": {"jawOpen": 0.2, "mouthShrugUpper": 0.15},
+    "kk": {"jawOpen": 0.3, "mouthStretch": 0.1},
+    "CH": {"jawOpen": 0.15, "mouthFunnel": 0.5, "mouthPucker": 0.3, "jawForward": 0.15},
+    "SS": {"jawOpen": 0.05, "mouthStretch": 0.35, "jawForward": 0.1},
+    "nn": {"jawOpen": 0.15, "mouthUpperUp": 0.1, "mouthShrugLower": 0.1},
+    "RR": {"jawOpen": 0.15, "mouthPucker": 0.35, "mouthFunnel": 0.25},
+    "aa": {"jawOpen": 0.65, "mouthLowerDown": 0.3},
+    "E": {"jawOpen": 0.4, "mouthStretch": 0.3},
+    "ih": {"jawOpen": 0.2, "mouthSmile": 0.35},
+    "oh": {"jawOpen": 0.45, "mouthFunnel": 0.6},
+    "ou": {"jawOpen": 0.15, "mouthPucker": 0.85, "mouthFunnel": 0.3, "mouthRollUpper": 0.1},
+}
+
+
+def arkit_matrix() -> np.ndarray:
+    """(15, len(ARKIT_SHAPES)) coefficients: row ``v`` is viseme ``v``'s ARKit combination
+    (:data:`ARKIT_OF_VISEME`, symmetric names expanded to Left and Right)."""
+    m = np.zeros((len(VISEMES), len(ARKIT_SHAPES)))
+    col = {n: i for i, n in enumerate(ARKIT_SHAPES)}
+    for v, shapes in ARKIT_OF_VISEME.items():
+        for name, value in shapes.items():
+            names = [name] if name in col else [name + "Left", name + "Right"]
+            for n in names:
+                m[_VISEME_INDEX[v], col[n]] = value
+    return m
+
+
+def check_viseme_style(style: str) -> str:
+    """``style`` lower-cased, or ``InputError`` unless it is one of
+    :data:`VISEME_NAME_STYLES`."""
+    s = str(style).lower()
+    if s not in VISEME_NAME_STYLES:
+        raise InputError(f"unknown viseme names {style!r}; use one of "
+                         f"{', '.join(VISEME_NAME_STYLES)}")
+    return s
+
+
+def viseme_names(style: str = "oculus") -> tuple[str, ...]:
+    """Column names of a viseme track in ``style``: the 15 Oculus names (``sil PP ... ou``),
+    their Ready Player Me / TalkingHead blend shapes (``viseme_sil ... viseme_U``), or the
+    ARKit blend shapes of :data:`ARKIT_SHAPES`."""
+    s = check_viseme_style(style)
+    return VISEMES if s == "oculus" else RPM_VISEMES if s == "rpm" else ARKIT_SHAPES
+
+
+_STANDARDS = {"oculus": "Oculus OVRLipSync visemes (OpenXR XR_META_face_tracking_visemes)",
+              "rpm": "Ready Player Me / TalkingHead viseme blend shapes (Oculus visemes)",
+              "arkit": "ARKit blend shapes (jtongue's viseme map, ARKIT_OF_VISEME)"}
+
+
 @dataclass(frozen=True)
 class VisemeTrack:
     """Per-frame viseme weights.
@@ -478,20 +698,38 @@ class VisemeTrack:
     Attributes
     ----------
     times : (N,) array, s
-    weights : (N, 15) array
-        Columns in :data:`VISEMES` order; every row sums to 1.
+    weights : (N, C) array
+        Columns named by :attr:`names`: the 15 Oculus visemes (:data:`VISEMES` order, every
+        row sums to 1) unless :meth:`renamed`.
     fps : float or None
+    names : tuple of str
+        Column names (default :data:`VISEMES`).
+    style : str
+        ``"oculus"``, ``"rpm"`` or ``"arkit"``.
     """
 
     times: np.ndarray
     weights: np.ndarray
     fps: float | None = None
+    names: tuple[str, ...] = VISEMES
+    style: str = "oculus"
+
+    def renamed(self, style: str) -> VisemeTrack:
+        """The track under another naming style (:func:`viseme_names`): ``rpm`` renames the
+        columns; ``arkit`` maps the 15 Oculus weights through :func:`arkit_matrix` onto the
+        ARKit blend shapes (rows then sum to no fixed value)."""
+        s = check_viseme_style(style)
+        if self.style != "oculus":
+            raise InputError(f"only an Oculus viseme track can be renamed, this one is "
+                             f"{self.style!r}")
+        w = self.weights @ arkit_matrix() if s == "arkit" else self.weights
+        return replace(self, weights=w, names=viseme_names(s), style=s)
 
     def to_json(self, path: str | os.PathLike | None = None) -> str:
         """JSON (``format: jtongue.visemes``); written atomically with ``path``."""
         doc = {"format": "jtongue.visemes", "version": 1,
-               "standard": "Oculus OVRLipSync visemes (OpenXR XR_META_face_tracking_visemes)",
-               "visemes": list(VISEMES), "fps": self.fps,
+               "standard": _STANDARDS[self.style], "names": self.style,
+               "visemes": list(self.names), "fps": self.fps,
                "frames": {"time": [round(float(t), 6) for t in self.times],
                           "weights": np.round(self.weights, 5).tolist()}}
         text = json.dumps(doc) + "\n"
@@ -500,10 +738,10 @@ class VisemeTrack:
         return text
 
     def to_csv(self, path: str | os.PathLike | None = None) -> str:
-        """One row per frame: ``time`` and the 15 weights; written atomically with ``path``."""
+        """One row per frame: ``time`` and the weights; written atomically with ``path``."""
         out = io.StringIO()
         w = csv.writer(out, lineterminator="\n")
-        w.writerow(["time", *VISEMES])
+        w.writerow(["time", *self.names])
         for t, row in zip(self.times, self.weights, strict=True):
             w.writerow([f"{t:.6f}", *(f"{v:.5f}" for v in row)])
         text = out.getvalue()

@@ -27,7 +27,12 @@ def _size(text: str) -> tuple[int, int]:
 
 def cmd_animate(args: argparse.Namespace) -> int:
     """Build the tracks, animate them and write every requested output."""
+    # --voice tract: espeak-ng (default voice) still times the phonemes; the sound is the tract's
+    tract_voice = getattr(args, "voice", None) == "tract"
+    if tract_voice:
+        args.voice = "en-us"
     from ..animation import (
+        MOUTH_CUE_SUFFIXES,
         VIDEO_SUFFIXES,
         check_output,
         check_recording,
@@ -43,10 +48,17 @@ def cmd_animate(args: argparse.Namespace) -> int:
     # Every output is checked before any work, so bad paths fail fast and write nothing.
     check_output(video, VIDEO_SUFFIXES, "video")
     check_output(args.tracks, (".json", ".csv"), "tracks")
-    check_output(args.rhubarb, (".tsv", ".json"), "mouth cues")
+    check_output(args.rhubarb, MOUTH_CUE_SUFFIXES, "mouth cues")
+    if args.dat_fps is not None:
+        from ..animation._lipsync import _check_dat_fps
+
+        _check_dat_fps(args.dat_fps)
     check_output(args.visemes, (".json", ".csv"), "visemes")
     check_output(args.wav, (".wav",), "audio")
-    _mesh_target(args.meshes, args.mesh_format)
+    _, mesh_fmt = _mesh_target(args.meshes, args.mesh_format)
+    if args.morph and (args.meshes is None or mesh_fmt != "glb"):
+        raise InputError("--morph needs --meshes FILE.glb (one mesh with a morph target per "
+                         "frame)")
     size = check_size(args.size)
     if not any([video, args.meshes, args.tracks, args.rhubarb, args.visemes, args.wav]):
         raise InputError("nothing to write: --no-video needs --meshes, --tracks, --rhubarb, "
@@ -91,13 +103,19 @@ def cmd_animate(args: argparse.Namespace) -> int:
                          f"{length:.3f} s")
     else:
         wav = utterance.wav_bytes() if audio is not None else None
+    if tract_voice and not args.no_audio and recording is None:
+        from ._acoustics import tract_voice_wav
+
+        wav = tract_voice_wav(anim)  # the tract's own sound instead of espeak-ng's
     sound = args.audio or args.wav  # the sound the mouth cues were made for
     result = export(anim, video=video, meshes=args.meshes, mesh_format=args.mesh_format,
                     tracks=args.tracks, rhubarb=args.rhubarb, visemes=args.visemes,
                     audio_wav=wav, size=size, title=args.text,
                     sound_file=str(Path(sound).resolve()) if sound else "",
                     extended_shapes=args.extended_shapes, workers=args.workers,
-                    progress=not args.no_progress)
+                    progress=not args.no_progress, morph=args.morph,
+                    viseme_names=args.viseme_names, rhubarb_fps=args.dat_fps,
+                    preston_blair=args.preston_blair)
     written = [str(p) for p in result.paths.values()]
     if args.wav:
         utterance.write_wav(args.wav)
@@ -142,12 +160,27 @@ def register(sub) -> None:
                    help="format of the files in the --meshes folder (default obj)")
     p.add_argument("--tracks", metavar="FILE.json",
                    help="per-frame parameters (as tessellated) and AU tracks: .json or .csv")
+    p.add_argument("--morph", action="store_true",
+                   help="with --meshes FILE.glb: one mesh with a morph target per frame and a "
+                        "weights animation (needs frames of one topology: a fixed-topology "
+                        "mesher)")
     p.add_argument("--rhubarb", metavar="FILE.tsv",
-                   help="Rhubarb Lip Sync mouth cues: .tsv or .json")
+                   help="Rhubarb Lip Sync mouth cues: .tsv, .json, .xml or .dat (Moho switch "
+                        "data)")
+    p.add_argument("--dat-fps", type=_positive("--dat-fps"), default=None, metavar="FPS",
+                   help="frame rate of a .dat mouth-cue file, 24..100 (default: the "
+                        "animation's --fps when in that range, else 24)")
+    p.add_argument("--preston-blair", action="store_true",
+                   help="Preston Blair shape names (MBP, etc, E, AI, O, U, FV, L, rest) in a "
+                        ".dat mouth-cue file")
     p.add_argument("--extended-shapes", default="GHX",
                    help="Rhubarb extended shapes to use, a subset of GHX (default GHX)")
     p.add_argument("--visemes", metavar="FILE.json",
-                   help="Oculus 15-viseme weights per frame: .json or .csv")
+                   help="viseme weights per frame: .json or .csv")
+    p.add_argument("--viseme-names", default="oculus", choices=["oculus", "rpm", "arkit"],
+                   help="names of the --visemes columns: Oculus (sil PP ... ou), Ready Player "
+                        "Me / TalkingHead blend shapes (viseme_sil ... viseme_U) or ARKit "
+                        "blend shapes (jawOpen ... tongueOut; see docs/engines.md)")
     p.add_argument("--wav", metavar="FILE.wav", help="also write espeak-ng's audio")
     p.add_argument("--audio", metavar="RECORDING.wav",
                    help="mux this recording (PCM or float WAV) into the video instead of "
@@ -155,9 +188,13 @@ def register(sub) -> None:
                         "--from-tracks) must be made from this same recording. Its length must "
                         "match the animation's within max(0.1 s, 2 %%); its tail is then padded "
                         "with silence or trimmed to the video's length")
-    p.add_argument("--mesher", default="marching-cubes", choices=["marching-cubes", "shrinkwrap"],
+    p.add_argument("--mesher", default="marching-cubes",
+                   choices=["marching-cubes", "shrinkwrap", "fixed"],
                    help="tessellator of the frame meshes: marching cubes on a grid of --spacing, "
-                        "or the paper's adaptive shrink-wrap (default marching-cubes)")
+                        "the paper's adaptive shrink-wrap, or fixed: one template of the first "
+                        "frame carried onto every frame (same vertices in the same order every "
+                        "frame; a frame that cannot be carried is made by marching cubes and "
+                        "reported) (default marching-cubes)")
     p.add_argument("--spacing", type=_positive("--spacing"), default=1.5,
                    help="marching-cubes spacing of the frame meshes, mm (default 1.5)")
     vol = p.add_mutually_exclusive_group()

@@ -120,6 +120,10 @@ class Mesh:
     def save(self, path: str | os.PathLike) -> Path:
         """Write the mesh; the format follows the suffix (obj, ply, stl, glb).
 
+        OBJ, PLY and STL are in mm in the model frame (x anterior, y superior, z left); OBJ
+        carries the vertex normals (``vn``).  GLB follows glTF: metres, +Y up, +Z forward,
+        with normals and a material (:func:`jtongue.tessellate.glb_bytes`).
+
         The file is written to a temporary name in the same folder and renamed, so a failed
         write leaves nothing behind.
         """
@@ -130,8 +134,32 @@ class Mesh:
                 f"cannot write {path}: unknown mesh format {path.suffix!r}; "
                 f"use one of {', '.join('.' + f for f in MESH_FORMATS)}"
             )
-        data = self.to_trimesh().export(file_type=fmt)
+        if fmt == "glb":
+            # the one glTF convention (metres, glTF axes, normals, a material): _gltf
+            from ._gltf import glb_bytes
+
+            data = glb_bytes(self, name=path.stem)
+        elif fmt == "obj":
+            data = self.obj_text().encode()
+        else:
+            data = self.to_trimesh().export(file_type=fmt)
         if isinstance(data, str):
             data = data.encode()
         write_bytes_atomic(path, data)
         return path
+
+    def obj_text(self) -> str:
+        """Wavefront OBJ: ``v`` (mm, model frame), ``vn`` (the unit vertex normals) and
+        ``f a//a b//b c//c`` (1-based, counter-clockwise seen from outside)."""
+        import io
+
+        out = io.StringIO()
+        out.write("# jtongue mesh: mm; x anterior, y superior, z left (model frame)\n")
+        normals = self.vertex_normals.copy()
+        length = np.linalg.norm(normals, axis=1)
+        normals[length <= 1e-12] = (0.0, 1.0, 0.0)  # a vertex no face uses: any unit vector
+        np.savetxt(out, self.vertices, fmt="v %.6f %.6f %.6f")
+        np.savetxt(out, normals, fmt="vn %.6f %.6f %.6f")
+        f = self.faces + 1
+        np.savetxt(out, np.repeat(f, 2, axis=1), fmt="f %d//%d %d//%d %d//%d")
+        return out.getvalue()
