@@ -9,7 +9,9 @@ the x64 mode; exported files also by a digest of the sources they are traced fro
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
+from collections.abc import Iterator
 from pathlib import Path
 from types import ModuleType
 
@@ -26,7 +28,22 @@ from ._programs import OUTPUT_TREEDEF, SolveOutput, _solve, _solve_batch, _solve
 #: (``xla_backend_optimization_level=0``) compiled them only ~15 % faster and made every fit
 #: about 1.5x slower (benchmarks/bench_fit.py, jax 0.10.2).
 COMPILER_OPTIONS: dict = {}
+#: XLA CPU settings that compile a fit program about 2.2x faster (12 s of CPU instead of 27 s
+#: for the one-contour program; XLA's MLIR fusion emitters off) and run its solver steps about
+#: 30 % slower (a 40-step fit 0.08 -> 0.11 s), with the same results to 1e-14: worth it where
+#: a process fits one contour (the ``jtongue fit`` of one contour, :func:`quick_compile`), not
+#: in a library loop or a batch.
+QUICK_COMPILE_OPTIONS: dict = {"xla_cpu_use_fusion_emitters": False}
+#: A fit program's first compile (trace and XLA) on an idle 2-core machine, for the notice:
+#: with XLA's default options and with :data:`QUICK_COMPILE_OPTIONS`.
+FIRST_COMPILE_SECONDS = {"default": 25.0, "quick": 10.0}
+#: Exports shipped with the package (``python -m fitting._ship`` writes them): the
+#: one-contour program of a default ``jtongue fit``, so that a first run does not trace it.
+#: A file is used only while its name matches (the same key, sources and versions).
+SHIPPED = Path(__file__).resolve().parent / "programs"
 _compiled: dict = {}
+_quick: set[str] = set()  # the program kinds compiled with QUICK_COMPILE_OPTIONS
+_used: set[Path] = set()  # the exports this process compiled from
 _PROGRAMS = {"one": _solve, "batch": _solve_batch, "queue": _solve_queue}
 
 
@@ -73,18 +90,39 @@ def _export_path(key) -> Path | None:
     return folder / f"{digest}.jaxexport"
 
 
-def compile_exported(flat, leaves, key, extra_sources: tuple[Path, ...] = ()):
+@contextlib.contextmanager
+def quick_compile(kinds: tuple[str, ...] = ("one",)) -> Iterator[None]:
+    """Within the block, compile the fit programs of ``kinds`` (``"one"``: single-contour fits)
+    with :data:`QUICK_COMPILE_OPTIONS` on the CPU: for a process that runs one fit, where the
+    compile costs seconds and the slower steps milliseconds.  Their compiled code is kept in the
+    persistent cache beside that of the default options."""
+    before = set(_quick)
+    _quick.update(kinds)
+    try:
+        yield
+    finally:
+        _quick.intersection_update(before)
+
+
+def compile_exported(flat, leaves, key, extra_sources: tuple[Path, ...] = (), *,
+                     what: str = "the fit program", options: dict | None = None,
+                     seconds: float = FIRST_COMPILE_SECONDS["default"]):
     """Compile the program ``flat(*leaves) -> tuple of arrays``, from a serialized export when
     one exists for ``key`` (and the sources it is traced from; ``extra_sources``: files besides
     :func:`_traced_sources`), else tracing and exporting it
     (:func:`jtongue._export.compile_exported`).  Tracing a fit program costs seconds, loading
-    its export milliseconds."""
+    its export milliseconds.  ``what`` and ``seconds`` make the compile notice; ``options``:
+    XLA's (default :data:`COMPILER_OPTIONS`)."""
     path = _export_path((key, tuple(file_digest(f) for f in extra_sources)))
-    return _compile_exported(flat, leaves, path, COMPILER_OPTIONS)
+    if path is not None:
+        _used.add(path)
+    return _compile_exported(flat, leaves, path,
+                             COMPILER_OPTIONS if options is None else options, what=what,
+                             seconds=seconds, shipped=SHIPPED)
 
 
 def _compile_program(kind: str, spec: _Spec, prob, solver_name: str, max_steps: int | None,
-                     key):
+                     key, options: dict, seconds: float):
     """Compile the fit program, from a serialized export when one exists."""
     leaves, treedef = jax.tree_util.tree_flatten(prob)
     fn = _PROGRAMS[kind]
@@ -94,7 +132,7 @@ def _compile_program(kind: str, spec: _Spec, prob, solver_name: str, max_steps: 
         # the leaves only: an export keeps no custom pytree types
         return tuple(jax.tree_util.tree_leaves(out))
 
-    exe = compile_exported(flat, leaves, key)
+    exe = compile_exported(flat, leaves, key, options=options, seconds=seconds)
     return lambda p: jax.tree_util.tree_unflatten(OUTPUT_TREEDEF,
                                                   exe(*jax.tree_util.tree_leaves(p)))
 
@@ -109,8 +147,12 @@ def run(kind: str, spec: _Spec, prob: _Problem | tuple, solver_name: str,
     shardings = tuple(str(getattr(x, "sharding", None)) for x in leaves)
     # NumPy float64 inputs run as float32 without x64: the mode is part of the program
     key = (kind, spec, solver_name, max_steps, shapes, shardings, bool(jax.enable_x64.value))
-    exe = _compiled.get(key)
+    quick = kind in _quick and jax.default_backend() == "cpu"
+    options = {**COMPILER_OPTIONS, **QUICK_COMPILE_OPTIONS} if quick else COMPILER_OPTIONS
+    exe = _compiled.get((key, quick))
     if exe is None:
-        exe = _compile_program(kind, spec, prob, solver_name, max_steps, key)
-        _compiled[key] = exe
+        # the export (the traced program) is the same for both options: keyed without them
+        exe = _compile_program(kind, spec, prob, solver_name, max_steps, key, options,
+                               FIRST_COMPILE_SECONDS["quick" if quick else "default"])
+        _compiled[(key, quick)] = exe
     return exe(prob)

@@ -11,6 +11,9 @@ compilation cache when the process has none (:func:`enable_cache`).  :func:`conf
   again.  The cache lives in ``$JTONGUE_CACHE_DIR`` if set, else in ``.jax_cache`` next to the
   source tree when the package runs from a checkout, else in ``~/.cache/jtongue/jax``;
   ``JTONGUE_NO_CACHE=1`` leaves it off.
+
+JAX is imported only when a setting is made, so that importing :mod:`jtongue` (and the
+``jtongue --help`` that does) stays cheap.
 """
 
 from __future__ import annotations
@@ -20,8 +23,6 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
-
-import jax
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -40,9 +41,12 @@ def cache_dir() -> Path:
 def enable_cache() -> None:
     """Keep compiled programs in :func:`cache_dir`, unless the process already has a cache.
 
-    Called on import: it changes no result, only where compiled programs are kept (a second
-    process loads them instead of compiling again).  ``JTONGUE_NO_CACHE=1`` leaves it off.
+    Called when the model is first imported: it changes no result, only where compiled programs
+    are kept (a second process loads them instead of compiling again).  ``JTONGUE_NO_CACHE=1``
+    leaves it off.
     """
+    import jax
+
     if os.environ.get("JTONGUE_NO_CACHE") == "1" or jax.config.jax_compilation_cache_dir:
         return
     path = cache_dir()
@@ -65,6 +69,8 @@ def configure(*, float64: bool = True, compilation_cache: bool = True) -> None:
     compilation_cache : bool
         Keep compiled programs in :func:`cache_dir` (unless ``JTONGUE_NO_CACHE=1``).
     """
+    import jax
+
     if float64:
         jax.config.update("jax_enable_x64", True)
     if compilation_cache:
@@ -77,6 +83,7 @@ def float64(fn: F) -> F:
     Used at the public boundary of code that needs double precision (fitting); the user's
     process setting is left as it was.
     """
+    import jax
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):

@@ -7,14 +7,20 @@ traced program itself; a fresh process deserializes it in milliseconds and takes
 code from the persistent cache.  Files live in :func:`jtongue._config.cache_dir` and are named
 by a digest of the program's key, the jax and optimistix versions and the sources it is traced
 from, so a change of any of them traces again.
+
+The ``jtongue`` command (not the library) prints one line on stderr before it compiles a program
+that the persistent cache does not hold yet (:func:`show_compile_notices`): a first run
+otherwise sits silent for seconds.
 """
 
 from __future__ import annotations
 
 import hashlib
 import importlib.util
+import os
 import re
-from collections.abc import Iterable
+import sys
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -72,15 +78,99 @@ def export_program(flat, leaves) -> jax.export.Exported:
     raise RuntimeError("could not export the program")  # pragma: no cover
 
 
-def compile_exported(flat, leaves, path: Path | None, options: dict | None = None):
-    """Compile ``flat(*leaves) -> tuple of arrays`` from the export at ``path`` when there is
-    one, else by tracing it and writing the export there."""
-    exported = None
-    if path is not None and path.exists():
+_notices: dict = {"on": False, "shown": set()}
+
+
+def show_compile_notices(on: bool = True) -> None:
+    """Print a line on stderr before compiling a program the persistent cache does not hold
+    (the ``jtongue`` command turns this on; library calls print nothing)."""
+    _notices["on"] = bool(on)
+
+
+def _marker(path: Path | None, options: dict | None) -> Path | None:
+    """The file that says the persistent cache holds the program exported at ``path`` compiled
+    with ``options``: it lives in the cache's own folder, so clearing the cache clears it."""
+    folder = jax.config.jax_compilation_cache_dir
+    if path is None or not folder:
+        return None
+    h = hashlib.sha256(path.name.encode())
+    h.update(repr(sorted((options or {}).items())).encode())
+    h.update((jax.default_backend() + os.environ.get("XLA_FLAGS", "")).encode())
+    return Path(folder) / f"jtongue-compiled-{h.hexdigest()[:32]}"
+
+
+def compile_notice(what: str, seconds: float, cached: bool = True) -> None:
+    """The one line printed before ``what`` compiles (once per process and program)."""
+    if not _notices["on"] or what in _notices["shown"]:
+        return
+    _notices["shown"].add(what)
+    when = "once per machine" if cached else "every run: the compile cache is off"
+    print(f"jtongue: compiling {what} ({when}, ~{seconds:.0f} s)...", file=sys.stderr,
+          flush=True)
+
+
+def first_run_notice(what: str, seconds: float,
+                     sources: Iterable[Path]) -> Callable[[], None]:
+    """The notice for programs that plain :func:`jax.jit` compiles (no export to key them by):
+    printed when the persistent cache has not recorded ``what`` built from ``sources`` yet.
+
+    Returns the function to call once the programs have run, which records them.
+    """
+    folder = jax.config.jax_compilation_cache_dir
+    if not folder:
+        compile_notice(what, seconds, cached=False)
+        return lambda: None
+    h = hashlib.sha256(f"{what} {jax.__version__} {jax.default_backend()}".encode())
+    h.update(os.environ.get("XLA_FLAGS", "").encode())
+    for f in sorted(Path(f) for f in sources):
+        h.update(f.read_bytes())
+    marker = Path(folder) / f"jtongue-compiled-{h.hexdigest()[:32]}"
+    if not marker.exists():
+        compile_notice(what, seconds)
+
+    def done() -> None:
         try:
-            exported = jax.export.deserialize(bytearray(path.read_bytes()))
-        except Exception:  # a stale or unreadable file, or no flatbuffers: trace again
-            exported = None
+            marker.touch()
+        except OSError:  # a read-only cache: the notice shows again next time
+            pass
+
+    return done
+
+
+def compile_exported(flat, leaves, path: Path | None, options: dict | None = None, *,
+                     what: str = "a program", seconds: float = 5.0,
+                     shipped: Path | None = None):
+    """Compile ``flat(*leaves) -> tuple of arrays`` from the export at ``path`` when there is
+    one, else by tracing it and writing the export there.
+
+    ``what`` and ``seconds`` (a typical first compile on a 2-core machine) make the notice
+    printed when the persistent cache does not hold the program (:func:`show_compile_notices`).
+    ``shipped``: a read-only folder of exports that came with the package, looked in for a
+    file of ``path``'s name (the same program, sources and versions) before tracing.
+    """
+    marker = _marker(path, options)
+    if marker is None or not marker.exists():
+        compile_notice(what, seconds, cached=marker is not None)
+    exe = _compile(flat, leaves, path, options, shipped)
+    if marker is not None:
+        try:
+            marker.touch()
+        except OSError:  # a read-only cache: the notice shows again next time
+            pass
+    return exe
+
+
+def _compile(flat, leaves, path: Path | None, options: dict | None, shipped: Path | None):
+    exported = None
+    candidates = [] if path is None else [path]
+    if path is not None and shipped is not None:
+        candidates.append(shipped / path.name)
+    for source in candidates:
+        if exported is None and source.exists():
+            try:
+                exported = jax.export.deserialize(bytearray(source.read_bytes()))
+            except Exception:  # a stale or unreadable file, or no flatbuffers: trace again
+                exported = None
     if exported is None:
         exported = export_program(flat, leaves)
         if path is not None:
@@ -97,13 +187,15 @@ def compile_exported(flat, leaves, path: Path | None, options: dict | None = Non
         return lowered.compile()
 
 
-def exported_function(fn, folder: str, sources: Iterable[Path]):
+def exported_function(fn, folder: str, sources: Iterable[Path], what: str | None = None):
     """``fn(*args)`` (pytrees of arrays in, a tuple of arrays out) compiled once per process
     and per input structure, from an export kept in ``folder`` of the cache.
 
     The export is keyed by the inputs' tree structure, shapes and dtypes, the x64 mode and
-    ``sources``.  Nothing is traced when the export exists.
+    ``sources``.  Nothing is traced when the export exists.  ``what`` names the programs in
+    the compile notice (default: from ``folder``).
     """
+    what = what or "the " + folder.replace("_", " ")
     sources = tuple(Path(s) for s in sources)
     programs: dict = {}
 
@@ -119,7 +211,8 @@ def exported_function(fn, folder: str, sources: Iterable[Path]):
                 return tuple(fn(*jax.tree_util.tree_unflatten(treedef, xs)))
 
             exe = programs[key] = compile_exported(flat, leaves,
-                                                   program_path(folder, key, sources))
+                                                   program_path(folder, key, sources),
+                                                   what=what)
         return tuple(exe(*leaves))
 
     return call

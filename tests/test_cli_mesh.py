@@ -77,6 +77,11 @@ def test_demo_writes_a_tongue_and_an_animation_that_load_back(tmp_path, capsys):
     visemes = json.loads((anim / "talk_visemes.json").read_text())
     assert visemes["format"] == "jtongue.visemes"
     assert len(visemes["frames"]["time"]) == tracks.n_frames
+    # it ends with what it wrote, each with its size and how to open it
+    summary = printed.split("The demo wrote (path, size, how to open it):\n")[1].splitlines()
+    assert f"  {anim / 'talk.mp4'}  (" in summary[3] and "video player" in summary[3]
+    assert summary[4].startswith(f"  {anim / 'meshes'}/  ({len(frames)} files, ")
+    assert len(summary) == 9 + (anim / "talk.wav").exists(), summary
 
 
 def test_demo_into_a_file_exits_2(tmp_path, capsys):

@@ -71,6 +71,35 @@ def cmd_mesh(args: argparse.Namespace) -> int:
     return 0
 
 
+#: How to open what the demo writes, by suffix.
+_OPEN_WITH = {
+    ".obj": "a 3-D viewer (Blender: File > Import > Wavefront, MeshLab)",
+    ".glb": "Blender (File > Import > glTF 2.0) or a three.js / glTF viewer",
+    ".png": "an image viewer",
+    ".mp4": "a video player (VLC, mpv) or a web browser",
+    ".wav": "an audio player",
+    ".json": "a text editor",
+    ".tsv": "a text editor or a spreadsheet",
+}
+
+
+def _written(paths) -> list[str]:
+    """One line per file or folder the demo wrote: path, size and how to open it."""
+    lines = []
+    for path in map(Path, paths):
+        if path.is_dir():
+            files = [f for f in path.iterdir() if f.is_file()]
+            size = sum(f.stat().st_size for f in files)
+            kinds = sorted({f.suffix.lower() for f in files})
+            how = ", ".join(_OPEN_WITH.get(k, "") for k in kinds if k in _OPEN_WITH)
+            lines.append(f"{path}/  ({len(files)} files, {size / 1e6:.1f} MB): {how}")
+        elif path.is_file():
+            size = path.stat().st_size
+            lines.append(f"{path}  ({size / 1e3:.0f} kB): "
+                         f"{_OPEN_WITH.get(path.suffix.lower(), 'a text editor')}")
+    return lines
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     """The main job on the embedded defaults: the neutral tongue as mesh + picture, then a
     short sentence animated to an mp4 with per-frame meshes (presets are committed)."""
@@ -78,11 +107,15 @@ def cmd_demo(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise InputError(f"cannot write the demo into {out}: {out} is a file, not a folder")
     out.mkdir(parents=True, exist_ok=True)
+    from .._export import first_run_notice
     from ..geometry import Palate
     from ..model import ShapeParams
     from ..render import render_views
     from ..tessellate import tessellate
 
+    # its programs are plain jitted functions of the whole package: keyed by its sources
+    compiled = first_run_notice("the demo's programs", 20,
+                                Path(__file__).resolve().parent.parent.rglob("*.py"))
     params = ShapeParams.default()
     palate = Palate.default()
     mesh = tessellate(params)
@@ -91,11 +124,15 @@ def cmd_demo(args: argparse.Namespace) -> int:
     render_views(params, mesh, out / "tongue.png", palate, title="default tongue (schwa)")
     print(f"wrote {out / 'tongue.obj'} ({len(mesh.faces)} faces), {out / 'tongue.png'}, "
           f"{out / 'tongue_params.json'}")
-    if args.no_animation:
-        return 0
-    from ..animation import demo as animate_demo
+    written = [out / "tongue.obj", out / "tongue.png", out / "tongue_params.json"]
+    if not args.no_animation:
+        from ..animation import demo as animate_demo
 
-    animate_demo(out / "animation")
+        written += animate_demo(out / "animation").paths.values()
+        compiled()  # the mesh alone compiles only part of them
+    print("The demo wrote (path, size, how to open it):")
+    for line in _written(written):
+        print("  " + line)
     return 0
 
 

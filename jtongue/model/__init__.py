@@ -4,6 +4,7 @@ topology and its charges, the potential field (paper §3).
 Flow: :class:`ShapeParams` -> :func:`skeleton` -> :func:`field`.
 """
 
+from .._config import enable_cache as _enable_cache
 from ._field import (
     field as field,
     field_analytic as field_analytic,
@@ -46,3 +47,5 @@ from ._topology import (
     Topology as Topology,
     WeightedTopology as WeightedTopology,
 )
+
+_enable_cache()  # every program is built on the model; changes no result (jtongue._config)
