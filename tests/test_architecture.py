@@ -300,6 +300,8 @@ ALLOWED["jtongue.coarticulation"] = (
                                  "jtongue.speaker"})
 ALLOWED["jtongue.animation"] = ALLOWED["jtongue.coarticulation"] | {"jtongue.coarticulation"}
 ALLOWED["jtongue.edit"] = ALLOWED["jtongue.coarticulation"] | {"jtongue.coarticulation"}
+#: Acoustics (area function, tube, synthesis) reads a shape, its palate and its speaker.
+ALLOWED["jtongue.acoustics"] = ALLOWED["jtongue.speaker"] | {"jtongue.speaker"}
 
 
 for _helper in HELPERS:
