@@ -18,6 +18,14 @@ from ._contour import (
     ContourWarning as ContourWarning,
     prepare_contour as prepare_contour,
 )
+from ._corpus import CorpusSummary as CorpusSummary, fit_corpus as fit_corpus
+from ._formants import FormantFit as FormantFit, fit_formants as fit_formants
+from ._orient import orient_contour as orient_contour
+from ._points import (
+    ATTACHMENTS_MM as ATTACHMENTS_MM,
+    fit_points as fit_points,
+    fit_points_sequence as fit_points_sequence,
+)
 from ._result import FitResult as FitResult
 from ._settings import DEFAULT_FREE as DEFAULT_FREE, SOLVERS as SOLVERS
 from ._speaker import (
@@ -27,8 +35,20 @@ from ._speaker import (
     two_sided as two_sided,
 )
 from ._workers import close_workers as close_workers
+from .readers import (
+    SensorRecording as SensorRecording,
+    read_contours as read_contours,
+    read_sensors as read_sensors,
+)
 
 __all__ = [
+    "ATTACHMENTS_MM",
+    "fit_points",
+    "fit_points_sequence",
+    "orient_contour",
+    "SensorRecording",
+    "read_contours",
+    "read_sensors",
     "DEFAULT_FREE",
     "SOLVERS",
     "Contour",

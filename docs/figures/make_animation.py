@@ -9,9 +9,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-
 from jtongue.animate import animate
 from jtongue.render_video import FrameRenderer
+
 from jtongue.speech import from_text
 
 TEXT = "Look at the tongue."

@@ -21,12 +21,12 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
+from jtongue.penetration import MARGIN_PER_OFFSET, correct_skeleton
+from jtongue.topology import TRIANGLES
 
 import jtongue
 from jtongue import Palate, ShapeParams
-from jtongue.penetration import MARGIN_PER_OFFSET, correct_skeleton
 from jtongue.render import save_figure
-from jtongue.topology import TRIANGLES
 
 OUT = Path(__file__).with_name("margin.png")
 OFFSETS_MM = (8.0, 10.0, 12.0)

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
+from jtongue.penetration import correct_skeleton, project_into
 
 import jtongue
 from jtongue import Palate, ShapeParams
-from jtongue.penetration import correct_skeleton, project_into
 from jtongue.render import (
     PALATE_COLOR,
     TONGUE_EDGE,

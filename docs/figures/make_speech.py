@@ -13,9 +13,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from jtongue.coarticulation.lips import AU_INDEX  # noqa: E402
 
 from jtongue.coarticulation import measures, plan  # noqa: E402
-from jtongue.coarticulation.lips import AU_INDEX  # noqa: E402
 from jtongue.render import save_figure  # noqa: E402
 from jtongue.speech import from_text  # noqa: E402
 
