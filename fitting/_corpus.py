@@ -33,7 +33,9 @@ import json
 import logging
 import math
 import os
+import signal
 import sys
+import threading
 import time
 import uuid
 import warnings
@@ -537,6 +539,14 @@ def fit_corpus(inputs, out: str | os.PathLike, *, client=None, workers: int | No
     t0 = time.perf_counter()
     bar = None
     meta: dict = {}  # the chunks in flight, by task key
+    # Ctrl-C sets a flag that this loop checks, instead of raising wherever the main thread
+    # is: a KeyboardInterrupt raised inside distributed's or tornado's code (a submit, a
+    # callback) is logged and swallowed there, and the run went on to the end
+    stop = threading.Event()
+    old_handler = None
+    if threading.current_thread() is threading.main_thread() \
+            and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        old_handler = signal.signal(signal.SIGINT, lambda signum, frame: stop.set())
     try:
         from distributed import as_completed
 
@@ -574,20 +584,36 @@ def fit_corpus(inputs, out: str | os.PathLike, *, client=None, workers: int | No
             if bar is not None:
                 bar.update(len(keys))
 
+        def wait_some() -> None:
+            """Write the chunks that are done (waiting for one), or raise on Ctrl-C."""
+            while True:
+                if stop.is_set():
+                    raise KeyboardInterrupt
+                batch = running.next_batch(block=False)
+                if batch:
+                    for fut in batch:
+                        take(fut)
+                    return
+                time.sleep(0.02)
+
         for name, source, keys, times, start, contours in _chunks(
                 sources, chunk, done, summary, failures):
             while running.count() >= limit:
-                take(next(running))
+                wait_some()
+            if stop.is_set():
+                raise KeyboardInterrupt
             fut = client.submit(_fit_chunk, contours, options, pure=False)
             meta[fut.key] = (fut, name, source, keys, times, start)
             running.add(fut)
-        for fut in running:
-            take(fut)
+        while running.count():
+            wait_some()
     except KeyboardInterrupt:
         # the partitions written so far stay; what is in flight is dropped
         client.cancel([m[0] for m in meta.values()])
         raise
     finally:
+        if old_handler is not None:
+            signal.signal(signal.SIGINT, old_handler)
         if bar is not None:
             bar.close()
         summary.failures = failures

@@ -172,7 +172,12 @@ def test_an_interrupted_run_resumes_with_only_the_remaining_frames(corpus, clien
     total = copies * sum(SIZES.values())
     out = tmp_path / "resumed.parquet"
     small = 16
-    cmd = [sys.executable, "-m", "jtongue", "corpus", "fit", str(folder), "--out", str(out),
+    # the command as a shell runs it: a pytest-xdist worker ignores SIGINT, and a child
+    # would inherit that (Python then installs no KeyboardInterrupt handler)
+    cmd = [sys.executable, "-c", "import signal, sys; "
+           "signal.signal(signal.SIGINT, signal.default_int_handler); "
+           "from jtongue.cli import main; sys.exit(main(sys.argv[1:]))",
+           "corpus", "fit", str(folder), "--out", str(out),
            "--scheduler", client.scheduler.address, "--chunk", str(small), "--quiet"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
