@@ -66,6 +66,17 @@ def _is_data(line: str, comments: bool = True) -> bool:
     return bool(line.strip()) and not (comments and line.lstrip().startswith("#"))
 
 
+def first_line(path: Path, data: bytes | None) -> tuple[str, int, str]:
+    """The file's text and its first data line (number, text); an empty file is an
+    :class:`InputError` naming it."""
+    text = decode_text(path, read_bytes(path) if data is None else data)
+    head = data_lines(text, limit=1)
+    if not head:
+        raise InputError(f"{path}: the file is empty")
+    lineno, line = head[0]
+    return text, lineno, line
+
+
 def data_lines(text: str, limit: int | None = None, *, comments: bool = True
                ) -> list[tuple[int, str]]:
     """``(line number, line)`` of the lines that are neither blank nor (with ``comments``)

@@ -28,7 +28,7 @@ import numpy as np
 
 from jtongue import InputError
 
-from ._common import Raw, body_after, data_lines, decode_text, group, read_bytes, table
+from ._common import Raw, body_after, decode_text, first_line, group, read_bytes, table
 
 LONG_COLUMNS = ("FRAME", "POINT", "X", "Y")
 
@@ -56,11 +56,7 @@ def is_wide(first_line: str, second_line: str | None) -> bool:
 
 def read_long(path: Path, data: bytes | None = None) -> Raw:
     """Read a GetContours long export (see the module docstring)."""
-    text = decode_text(path, read_bytes(path) if data is None else data)
-    head = data_lines(text, limit=1)
-    if not head:
-        raise InputError(f"{path}: the file is empty")
-    lineno, line = head[0]
+    text, lineno, line = first_line(path, data)
     header = _fields(line)
     upper = [h.upper() for h in header]
     if "FRAME" not in upper:

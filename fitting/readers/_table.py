@@ -18,11 +18,9 @@ from jtongue import InputError
 from ._common import (
     Raw,
     body_after,
-    data_lines,
-    decode_text,
+    first_line,
     group,
     is_number,
-    read_bytes,
     sniff_separator,
     split_fields,
     table,
@@ -58,11 +56,7 @@ def looks_like_table(lines: list[tuple[int, str]]) -> bool:
 
 def read_table(path: Path, data: bytes | None = None) -> Raw:
     """Read a point table (see the module docstring)."""
-    text = decode_text(path, read_bytes(path) if data is None else data)
-    head = data_lines(text, limit=1)
-    if not head:
-        raise InputError(f"{path}: the file is empty")
-    lineno, line = head[0]
+    text, lineno, line = first_line(path, data)
     sep = sniff_separator(line)
     first = split_fields(line, sep)
     cols = header_columns(first)
