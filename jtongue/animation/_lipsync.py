@@ -377,11 +377,17 @@ def _closing_shape(extended_shapes: str) -> str:
     return "X" if "X" in _check_extended(extended_shapes) else BASIC_SHAPE["X"]
 
 
-def rhubarb_tsv(cues: Sequence[MouthCue], *, extended_shapes: str = "GHX") -> str:
-    """Rhubarb's TSV: ``start<TAB>shape`` per cue, then the end time with the rest shape."""
+def _cue_lines(cues: Sequence[MouthCue], template: str) -> list[str]:
+    """One line per cue, ``template`` formatted with its ``start``, ``end`` and ``shape``: the
+    cue loop of every Rhubarb writer (none writes an empty cue list)."""
     if not cues:
         raise InputError("no mouth cues to write")
-    lines = [f"{c.start:.2f}\t{c.shape}" for c in cues]
+    return [template.format(start=c.start, end=c.end, shape=c.shape) for c in cues]
+
+
+def rhubarb_tsv(cues: Sequence[MouthCue], *, extended_shapes: str = "GHX") -> str:
+    """Rhubarb's TSV: ``start<TAB>shape`` per cue, then the end time with the rest shape."""
+    lines = _cue_lines(cues, "{start:.2f}\t{shape}")
     lines.append(f"{cues[-1].end:.2f}\t{_closing_shape(extended_shapes)}")
     return "\n".join(lines) + "\n"
 
@@ -389,10 +395,8 @@ def rhubarb_tsv(cues: Sequence[MouthCue], *, extended_shapes: str = "GHX") -> st
 def rhubarb_json(cues: Sequence[MouthCue], *, sound_file: str = "") -> str:
     """Rhubarb's JSON: ``metadata`` (sound file, duration) and ``mouthCues`` (start, end,
     value), with times written to two decimals as Rhubarb writes them."""
-    if not cues:
-        raise InputError("no mouth cues to write")
-    body = ",\n".join(f'    {{ "start": {c.start:.2f}, "end": {c.end:.2f}, "value": "{c.shape}" }}'
-                      for c in cues)
+    body = ",\n".join(_cue_lines(
+        cues, '    {{ "start": {start:.2f}, "end": {end:.2f}, "value": "{shape}" }}'))
     return ("{\n  \"metadata\": {\n"
             f"    \"soundFile\": {json.dumps(str(sound_file))},\n"
             f"    \"duration\": {cues[-1].end:.2f}\n"
@@ -479,10 +483,8 @@ def rhubarb_xml(cues: Sequence[MouthCue], *, sound_file: str = "") -> str:
     decimals, indented by two spaces as Rhubarb writes it."""
     from xml.sax.saxutils import escape
 
-    if not cues:
-        raise InputError("no mouth cues to write")
-    body = "".join(f'    <mouthCue start="{c.start:.2f}" end="{c.end:.2f}">{c.shape}</mouthCue>\n'
-                   for c in cues)
+    body = "".join(_cue_lines(
+        cues, '    <mouthCue start="{start:.2f}" end="{end:.2f}">{shape}</mouthCue>\n'))
     return ('<?xml version="1.0" encoding="utf-8"?>\n<rhubarbResult>\n  <metadata>\n'
             f"    <soundFile>{escape(str(sound_file))}</soundFile>\n"
             f"    <duration>{cues[-1].end:.2f}</duration>\n  </metadata>\n  <mouthCues>\n"
