@@ -13,6 +13,11 @@ one of two), each digitised with :func:`digitize_all` twice: calibrated from its
 (20, 30) mm).  Each drawn curve is matched to the nearest trace; per figure the table gives
 the worst per-curve two-sided mean and max distance (mm), the curves within the targets
 (mean <= 0.25, max <= 0.8 mm), whether the styles were read right, and the time per image.
+All-black figures (``--black N``, default 0): ``make_figure(1000 + i, black=True,
+n_curves=3 + i % 5, scanned=i % 2 == 1)`` for i in 0..N-1, i.e. 3-7 black curves told apart
+by line style only (with 5-7 the styles repeat), clean and scanned, calibrated from the tick
+labels.  The table counts the curves within the targets per line style.  ``--figures 0
+--black 20 --no-timing`` runs that set alone.
 """
 
 from __future__ import annotations
@@ -88,10 +93,68 @@ def figures(n: int) -> None:
     print(f"time per image: median {np.median(times):.2f} s, max {np.max(times):.2f} s")
 
 
+def black_figures(n: int) -> None:
+    """The all-black set (see the module docstring): per-figure rows and a per-style table."""
+    rows = []
+    per_style: dict[str, list[int]] = {}
+    per_kind: dict[str, list[int]] = {}
+    times = []
+    for i in range(n):
+        fig = make_figure(1000 + i, black=True, n_curves=3 + i % 5, scanned=i % 2 == 1)
+        kind = "scan" if fig.scanned else "clean"
+        t0 = time.perf_counter()
+        try:
+            traces = digitize_all(fig.image)
+        except ValueError as exc:
+            print(f"black figure {i}: {exc}")
+            traces = []
+        times.append(time.perf_counter() - t0)
+        oks, cells = 0, []
+        for curve in fig.curves:
+            dists = [curve_distance(t.points_mm, curve.points_mm) for t in traces]
+            k = int(np.argmin([d.mean for d in dists])) if dists else -1
+            mean, mx = (dists[k].mean, dists[k].max) if dists else (np.inf, np.inf)
+            ok = int(mean <= 0.25 and mx <= 0.8)
+            style_ok = dists and traces[k].style == curve.style
+            oks += ok
+            for table_, key in ((per_style, curve.style), (per_kind, kind)):
+                table_.setdefault(key, [0, 0, 0])
+                table_[key][0] += ok
+                table_[key][1] += 1
+                table_[key][2] += int(bool(style_ok))
+            short = {"solid": "sol", "dashed": "das", "dotted": "dot", "dashdot": "d-d"}
+            cells.append(f"{short[curve.style]} {mean:.2f}/{mx:.1f}{'' if ok else '!'}")
+        rows.append((1000 + i, kind, len(fig.curves), len(traces), f"{oks}/{len(fig.curves)}",
+                     f"{times[-1]:.2f}", " ".join(cells)))
+    print(f"\nall-black figures: {n} (make_figure seeds 1000..{999 + n}, 3-7 curves); per curve "
+          f"style mean/max mm, '!' outside the target")
+    print(table(rows, ("seed", "kind", "curves", "traces", "ok", "s/image", "curves")))
+    summary = [(key, f"{ok}/{total}", f"{st}/{total}")
+               for key, (ok, total, st) in [*sorted(per_style.items()),
+                                            *sorted(per_kind.items())]]
+    ok_all = sum(v[0] for v in per_style.values())
+    total_all = sum(v[1] for v in per_style.values())
+    summary.append(("all", f"{ok_all}/{total_all}",
+                    f"{sum(v[2] for v in per_style.values())}/{total_all}"))
+    print(table(summary, ("style / kind", "within mean <= 0.25, max <= 0.8 mm",
+                          "style read right")))
+    print(f"time per image: median {np.median(times):.2f} s, max {np.max(times):.2f} s")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--figures", type=int, default=20, help="number of figures (0: none)")
+    parser.add_argument("--black", type=int, default=0,
+                        help="number of all-black figures with 3-7 curves (0: none)")
+    parser.add_argument("--no-timing", action="store_true",
+                        help="skip the single-image timing table")
     args = parser.parse_args()
+    if args.no_timing:
+        if args.figures > 0:
+            figures(args.figures)
+        if args.black > 0:
+            black_figures(args.black)
+        return
     cases = [
         ("clean vowel (PNG)", dataset_path("clean/IY.png"), None),
         ("degraded vowel (JPEG)", dataset_path("degraded/IY.jpg"), None),
@@ -109,6 +172,8 @@ def main() -> None:
     print(table(rows, ("case", "median s", "x baseline", "x target 0.5 s")))
     if args.figures > 0:
         figures(args.figures)
+    if args.black > 0:
+        black_figures(args.black)
 
 
 if __name__ == "__main__":

@@ -51,8 +51,12 @@ whose calibration does not give curve colours or a plot area):
   paper does not matter) that form long strokes are the colours; a "colour" lying only
   where two inks touch is their mixture and is dropped.  Black ink is traced above 30 % of
   its darkest level (light-grey palate, grid and legend frames stay out) and split into
-  unbroken and broken (dashed, dotted) strokes, each skeleton cut at its junctions and joined
-  by direction, pieces of one style only to pieces of that style.
+  unbroken and broken (dashed, dotted) strokes, each skeleton cut at its junctions, next to
+  the unbroken strokes and at corners where one line style turns into another; the pieces
+  are joined by a matching of their ends over the whole figure (cheapest continuation first,
+  each end once, never two styles), so at a crossing each curve goes straight through.  The
+  centre line of a black curve keeps to the ink of its own stroke (neighbours of the same
+  ink beyond a gap of paper are cut off each profile).
 * **Choice.**  Every chain of ``min_length_mm`` or more of one ink is a curve, traced as in
   steps 6-7, with its line style read from the on/off pattern of its ink.  :func:`digitize`
   selects by ``color``, ``style`` and ``curve``, else takes the only or the dominant one
@@ -317,13 +321,14 @@ def _grow(mask: np.ndarray, radius: int) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------- paths
-def _skeleton_paths(mask: np.ndarray, min_px: int,
-                    split_junctions: bool = False) -> list[np.ndarray]:
+def _skeleton_paths(mask: np.ndarray, min_px: int, split_junctions: bool = False,
+                    cut: np.ndarray | None = None) -> list[np.ndarray]:
     """Longest geodesic path of every skeleton component with >= ``min_px`` pixels.
 
     With ``split_junctions`` the skeleton is first cut at its junctions (pixels with three or
     more neighbours, and 2 px around them): strokes of one ink that cross become separate
-    branches, which the linking joins again by direction.
+    branches, which the linking joins again by direction.  Skeleton pixels in ``cut`` (a
+    boolean image) are removed too.
     """
     from scipy import ndimage, sparse
     from scipy.sparse import csgraph
@@ -345,6 +350,8 @@ def _skeleton_paths(mask: np.ndarray, min_px: int,
         junction = skel & (_crossings(skel) >= 3)
         if junction.any():
             skel &= ~ndimage.binary_dilation(junction, structure=np.ones((5, 5), bool))
+    if cut is not None:
+        skel &= ~cut[r0:r1, c0:c1]
     labels, n = ndimage.label(skel, structure=np.ones((3, 3), bool))
     if n == 0:
         return []
@@ -571,6 +578,97 @@ def _link_chains(pieces: list[_Chain], max_gap_px: float,
     return chains
 
 
+def _match_chains(pieces: list[_Chain], max_gap_px: float, strict_beyond: float = np.inf,
+                  full_px: float = 40.0) -> list[_Chain]:
+    """Join chains end-to-end by a matching of their ends over the whole image.
+
+    Curves of one ink that cross or run together leave junctions where several piece ends
+    meet.  :func:`_link_chains` grows one chain at a time, so the first chain takes the branch
+    it likes best even when that branch continues another chain more smoothly.  Here every
+    admissible pair of ends (the tests of :func:`_best_link`, applied from both sides) is
+    scored by gap and turning, and the pairs are accepted cheapest first, each end at most
+    once, never closing a loop and never joining two line styles: at a crossing the branches
+    pair up by the smallest turning, so each curve goes straight through.
+    """
+    from scipy.spatial import cKDTree
+
+    n = len(pieces)
+    if n < 2:
+        return [_Chain(c.points, c.is_data, c.n_paths, list(c.gaps), c.style) for c in pieces]
+    # End k = 2 * piece + (1 at the tail, 0 at the head).
+    pos = np.array([c.points[-1] if e else c.points[0] for c in pieces for e in (0, 1)])
+    out = np.array([_end_tangent(c.points, bool(e)) for c in pieces for e in (0, 1)])
+    length = np.repeat([c.data_length for c in pieces], 2)
+    weight = np.sqrt(full_px / np.clip(length, 1.0, full_px))
+    pairs = np.array(sorted(cKDTree(pos).query_pairs(max_gap_px)), dtype=np.int64)
+    if len(pairs) == 0:
+        return [_Chain(c.points, c.is_data, c.n_paths, list(c.gaps), c.style) for c in pieces]
+    a, b = pairs[:, 0], pairs[:, 1]
+    keep = a // 2 != b // 2
+    a, b = a[keep], b[keep]
+    v = pos[b] - pos[a]
+    d = np.linalg.norm(v, axis=1)
+    u = v / np.maximum(d, 1e-9)[:, None]
+    cont = -np.einsum("ij,ij->i", out[a], out[b])
+    along = np.minimum(np.einsum("ij,ij->i", u, out[a]), -np.einsum("ij,ij->i", u, out[b]))
+    along = np.where(d > 0, along, 1.0)
+    ok = (cont >= 0.5) & ((d <= 3.0) | (along >= 0.7))
+    ok &= (d <= strict_beyond) | ((cont >= 0.8) & (along >= 0.8))
+    score = (d + 4.0) * (3.0 - cont - along) * np.maximum(weight[a], weight[b])
+    a, b, d, score = a[ok], b[ok], d[ok], score[ok]
+    parent = list(range(n))
+    style = [c.style for c in pieces]
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    partner = -np.ones(2 * n, dtype=np.int64)
+    gap_at = np.zeros(2 * n)
+    for k in np.argsort(score, kind="stable"):
+        ea, eb = int(a[k]), int(b[k])
+        if partner[ea] >= 0 or partner[eb] >= 0:
+            continue
+        ra, rb = root(ea // 2), root(eb // 2)
+        if ra == rb:
+            continue  # a loop
+        if style[ra] is not None and style[rb] is not None and style[ra] != style[rb]:
+            continue  # a dashed piece does not continue a dotted curve
+        partner[ea], partner[eb] = eb, ea
+        gap_at[ea] = gap_at[eb] = d[k]
+        parent[rb] = ra
+        style[ra] = style[ra] or style[rb]
+    chains, done = [], np.zeros(n, bool)
+    for start in range(n):
+        if done[start] or (partner[2 * start] >= 0 and partner[2 * start + 1] >= 0):
+            continue  # walk from a piece with a free end (no loops were made)
+        # Leave by the linked end (or the tail of a lone piece).
+        piece, enter = start, 0 if partner[2 * start] < 0 else 1
+        pts, data, n_paths, gaps = None, None, 0, []
+        while True:
+            c = pieces[piece]
+            done[piece] = True
+            p, pd = (c.points, c.is_data) if enter == 0 else (c.points[::-1], c.is_data[::-1])
+            if pts is None:
+                pts, data = p, pd
+            else:
+                bridge = _hermite(pts[-1], _end_tangent(pts, True), p[0], -_end_tangent(p, False))
+                pts = np.concatenate([pts, bridge, p])
+                data = np.concatenate([data, np.zeros(len(bridge), bool), pd])
+            n_paths += c.n_paths
+            gaps += list(c.gaps)
+            leave = 2 * piece + (1 - enter)  # the other end of this piece
+            nxt = int(partner[leave])
+            if nxt < 0:
+                break
+            gaps.append(float(gap_at[leave]))
+            piece, enter = nxt // 2, nxt % 2
+        chains.append(_Chain(pts, data, n_paths, gaps, style[root(start)]))
+    return chains
+
+
 def _cut_hooks(path: np.ndarray, px_per_mm: float) -> np.ndarray:
     """Cut the last 1.5 mm of an end that leaves the direction of the 2 mm before it.
 
@@ -592,6 +690,59 @@ def _cut_hooks(path: np.ndarray, px_per_mm: float) -> np.ndarray:
         if off.size and off.max() > 0.25 * px_per_mm:
             keep &= ~end
     return path[keep]
+
+
+def _split_corners(path: np.ndarray, px_per_mm: float, style_of, min_turn_deg: float = 12.0,
+                   max_turn_deg: float = 30.0, side_mm: float = 8.0) -> list[np.ndarray]:
+    """Cut a skeleton path at corners where one line style turns into another.
+
+    Where a curve crosses another of the same ink at a shallow angle next to a third one
+    (which hides the other two branches), the skeleton runs from one stroke into the other
+    without a junction.  The curves are smooth: tongue outlines turn by at most about 11
+    degrees between the chords 0.4-1.5 mm before and after a point, measured here on the path
+    smoothed over 0.3 mm.  A path is cut at a turn above ``max_turn_deg``, and at a turn above
+    ``min_turn_deg`` when the ``side_mm`` before and after it read as two line styles
+    (``style_of(points)``).  The pieces are matched again by direction and style.
+    """
+    from scipy import ndimage
+
+    near, far = 0.4 * px_per_mm, 1.5 * px_per_mm
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    if s[-1] < 4.0 * far:
+        return [path]
+    p = ndimage.gaussian_filter1d(path, 0.3 * px_per_mm, axis=0, mode="nearest")
+    last = len(path) - 1
+    b1, b0 = np.searchsorted(s, s - far), np.searchsorted(s, s - near)
+    f0 = np.minimum(np.searchsorted(s, s + near), last)
+    f1 = np.minimum(np.searchsorted(s, s + far), last)
+    u, v = p[b0] - p[b1], p[f1] - p[f0]
+    cos = np.einsum("ij,ij->i", u, v) / np.maximum(
+        np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1), 1e-9)
+    turn = np.where((s >= far) & (s <= s[-1] - far),
+                    np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))), 0.0)
+    side = side_mm * px_per_mm
+    cuts = []
+    peaks = np.flatnonzero((turn[1:-1] >= turn[:-2]) & (turn[1:-1] > turn[2:])
+                           & (turn[1:-1] > min_turn_deg)) + 1
+    for c in peaks[np.argsort(-turn[peaks])]:
+        if any(abs(s[c] - s[k]) < side for k in cuts):
+            continue  # one corner per stretch
+        if turn[c] > max_turn_deg:
+            cuts.append(int(c))
+            continue
+        if s[c] < 0.6 * side or s[-1] - s[c] < 0.6 * side:
+            continue  # too little of one side to read its style
+        before = path[(s >= s[c] - side) & (s <= s[c] - 2.0)]
+        after = path[(s >= s[c] + 2.0) & (s <= s[c] + side)]
+        if style_of(before) != style_of(after):
+            cuts.append(int(c))
+    out, start = [], 0
+    for c in sorted(cuts):
+        lo = int(np.searchsorted(s, s[c] - 2.0))
+        out.append(path[start:max(lo, start + 1)])
+        start = int(np.searchsorted(s, s[c] + 2.0))
+    out.append(path[start:])
+    return [q for q in out if len(q) >= 2]
 
 
 def _pieces(paths: list[np.ndarray], min_px: float, px_per_mm: float,
@@ -623,9 +774,33 @@ def _smooth_spline(points: np.ndarray, valid: np.ndarray, lam: float) -> np.ndar
     return out
 
 
+def _own_run(prof: np.ndarray, offsets: np.ndarray, reach: float = 2.0) -> np.ndarray:
+    """Each profile (rows of ``prof``) cut to the run of ink around its own stroke.
+
+    The run is the unbroken stretch of positive weight around the strongest sample within
+    ``reach`` px of the centre; ink beyond a zero -- a neighbouring stroke of the same ink --
+    is set to 0, so it pulls neither the centroid nor the mass.  A profile without ink near the
+    centre becomes all 0.
+    """
+    pos = prof > 0
+    near = np.abs(offsets) <= reach
+    cols = np.nonzero(near)[0]
+    peak = cols[np.argmax(prof[:, near], axis=1)]
+    rows = np.arange(len(prof))
+    segment = np.cumsum(~pos, axis=1)  # constant along each run of positive samples
+    own = pos & (segment == segment[rows, peak][:, None]) & pos[rows, peak][:, None]
+    return np.where(own, prof, 0.0)
+
+
 def _centre_line(path: np.ndarray, is_data: np.ndarray, weight: np.ndarray,
-                 half_width: float, strong: float, px_per_mm: float) -> np.ndarray:
-    """Sub-pixel centre line of the stroke along ``path`` (step 6)."""
+                 half_width: float, strong: float, px_per_mm: float,
+                 isolate: bool = False) -> np.ndarray:
+    """Sub-pixel centre line of the stroke along ``path`` (step 6).
+
+    With ``isolate`` (curves of one ink, which run close together), each profile keeps only
+    the run of ink around its own stroke (:func:`_own_run`), and a profile whose run is much
+    wider than the stroke (another stroke touching or crossing it) is dropped.
+    """
     from scipy import ndimage
 
     path = resample_polyline(path, 1.0) if len(path) > 2 else path
@@ -640,20 +815,26 @@ def _centre_line(path: np.ndarray, is_data: np.ndarray, weight: np.ndarray,
     prof = ndimage.map_coordinates(weight, [q[..., 1].ravel(), q[..., 0].ravel()], order=1,
                                    mode="constant", cval=0.0).reshape(q.shape[:2])
     prof = np.clip(prof - 0.1 * strong, 0.0, None)
+    if isolate:
+        prof = _own_run(prof, offsets)
     mass = prof.sum(axis=1)
     typical = np.median(mass[is_data]) if is_data.any() else np.median(mass)
     valid = is_data & (mass > 0.5 * typical) & (mass < 1.6 * typical)
+    if isolate:
+        run = (prof > 0).sum(axis=1).astype(float)
+        valid &= run < 1.4 * np.median(run[valid]) + 1.0 if valid.any() else False
     offset = (prof * offsets).sum(axis=1) / np.maximum(mass, 1e-12)
     # A centroid pulled far off centre means a neighbouring blob, not this stroke.
     valid &= np.abs(offset) < 0.6 * half_width
     centre = p + offset[:, None] * normal
     centre[~valid] = p[~valid]
     line = _smooth_spline(centre, valid, lam=3.0)
-    return _extend_ends(line, weight, offsets, 0.1 * strong, float(typical), px_per_mm)
+    return _extend_ends(line, weight, offsets, 0.1 * strong, float(typical), px_per_mm,
+                        isolate=isolate)
 
 
 def _extend_ends(line: np.ndarray, weight: np.ndarray, offsets: np.ndarray, floor: float,
-                 typical_mass: float, px_per_mm: float) -> np.ndarray:
+                 typical_mass: float, px_per_mm: float, isolate: bool = False) -> np.ndarray:
     """Follow the stroke beyond both ends of ``line`` to where it really ends.
 
     Skeletons stop short of a stroke's end and the last dash of a dashed line may be a separate
@@ -661,7 +842,8 @@ def _extend_ends(line: np.ndarray, weight: np.ndarray, offsets: np.ndarray, floo
     re-centred on the ink across the direction of travel (as in :func:`_centre_line`), and the
     direction follows the track.  The track ends where the ink has been weaker than 35 % of the
     stroke's typical profile mass for more than 1.2 mm (the gaps of a dash-dot line are
-    shorter); it is cut back to its last inked step.
+    shorter); it is cut back to its last inked step.  With ``isolate`` (curves of one ink) the
+    profiles keep only their own run of ink (:func:`_own_run`).
     """
     from scipy import ndimage
 
@@ -682,6 +864,8 @@ def _extend_ends(line: np.ndarray, weight: np.ndarray, offsets: np.ndarray, floo
             prof = ndimage.map_coordinates(weight, [probe[:, 1], probe[:, 0]], order=1,
                                            mode="constant", cval=0.0)
             prof = np.clip(prof - floor, 0.0, None)
+            if isolate:
+                prof = _own_run(prof[None, :], offsets, reach=1.0)[0]
             mass = float(prof.sum())
             if mass >= level:
                 q = q + float(np.clip((prof * offsets).sum() / mass, -1.0, 1.0)) * n
@@ -765,21 +949,25 @@ def _palate_floor(cal: Calibration, target: np.ndarray, index: int | None) -> fl
 def _candidate_chains(mask: np.ndarray, px_per_mm: float, colour_known: bool,
                       max_gap_mm: float, min_length_mm: float,
                       split_junctions: bool = False, style_of=None,
-                      attach_crumbs: bool = False) -> list[_Chain]:
+                      attach_crumbs: bool = False,
+                      cut: np.ndarray | None = None) -> list[_Chain]:
     """Steps 3-5: skeleton paths, linked chains, and the candidates, longest first.
 
     ``style_of(points) -> str`` reads the line style of a piece; pieces of 3 mm and more then
     link only to pieces of the same style (curves of one ink told apart by style), and across
     the long gaps allowed when the colour is known.
     """
-    paths = _skeleton_paths(mask, min_px=5, split_junctions=split_junctions)
+    paths = _skeleton_paths(mask, min_px=5, split_junctions=split_junctions, cut=cut)
+    if split_junctions and style_of is not None:
+        paths = [q for p in paths for q in _split_corners(p, px_per_mm, style_of)]
     pieces = _pieces(paths, max(4.0, 0.4 * px_per_mm), px_per_mm)
     if style_of is not None:
         for c in pieces:
             if c.data_length >= 3.0 * px_per_mm:
                 c.style = style_of(c.points)
     gap = (max_gap_mm + 1.25) * px_per_mm  # + the 2 x 5 px trimmed off the path ends
-    chains = _link_chains(pieces, gap)
+    link = _link_chains if style_of is None else _match_chains
+    chains = link(pieces, gap)
     if style_of is not None:
         # Second pass on the joined chains, by style: a chain's style is read again on the
         # whole chain (more dashes, a surer reading), and chains of one style are joined
@@ -787,7 +975,7 @@ def _candidate_chains(mask: np.ndarray, px_per_mm: float, colour_known: bool,
         big = [c for c in chains if c.data_length >= 3.0 * px_per_mm]
         for c in big:
             c.style = style_of(c.points)
-        chains = _link_chains(big, 4.0 * gap, strict_beyond=gap)
+        chains = _match_chains(big, 4.0 * gap, strict_beyond=gap)
     elif colour_known and sum(c.data_length >= 3.0 * px_per_mm for c in chains) > 1:
         # The colour names one curve: its pieces of 3 mm and more belong to it even across
         # gaps up to 4 x max_gap_mm (beyond max_gap_mm only if they continue its direction
@@ -1240,14 +1428,15 @@ def _line_style(weight: np.ndarray, line_px: np.ndarray) -> str:
 def _trace_chain(chain: _Chain, weight: np.ndarray, mask: np.ndarray, strong: float,
                  cal: Calibration, index: int | None, colour: str,
                  descriptions: tuple[str, ...], spacing_mm: float,
-                 offset: np.ndarray) -> Trace:
+                 offset: np.ndarray, isolate: bool = False) -> Trace:
     """Steps 6-7 for one chosen chain: sub-pixel centre line, mm, order, spacing, style.
 
     ``offset`` is the ``[col, row]`` of the worked-on crop in the image."""
     px_per_mm = 1.0 / cal.mm_per_px
     width = 2.0 * float(np.median(_distance_to_ink(mask, chain.points)))
     half_width = float(np.clip(width + 2.5, 3.0, 8.0))
-    line_px = _centre_line(chain.points, chain.is_data, weight, half_width, strong, px_per_mm)
+    line_px = _centre_line(chain.points, chain.is_data, weight, half_width, strong, px_per_mm,
+                           isolate=isolate)
     style = _line_style(weight, line_px)
     line_px = line_px + offset
     line_mm = cal.px_to_mm(line_px)
@@ -1340,7 +1529,7 @@ def digitize_all(image: Any, calibration: Any = None, *, spacing_mm: float = 0.5
     for k, ink in enumerate(inks):
         others = [c for j, c in enumerate(inks) if j != k]
         weight = ink_weight(rgb, ink, others) if k else _black_weight(rgb, others)
-        floor, layers = 0.0, [region]
+        floor, layers, cuts = 0.0, [region], [None]
         if k == 0:
             values = weight[region & (weight > 0.1)]
             if values.size < 20 or np.percentile(values, 99.0) < 0.5:
@@ -1348,8 +1537,8 @@ def digitize_all(image: Any, calibration: Any = None, *, spacing_mm: float = 0.5
             # Light-grey strokes (palate, grid, legend frames) stay below the mask.
             top = float(np.percentile(values, 99.0))
             floor = 0.3 * top
-            layers = _style_layers(weight, region, 0.5 * top, px_per_mm)
-        for layer in layers:
+            layers, cuts = _style_layers(weight, region, 0.5 * top, px_per_mm)
+        for layer, cut in zip(layers, cuts, strict=True):
             try:
                 mask, strong = ink_mask(weight, region=layer, floor=floor)
                 style_of = None
@@ -1357,7 +1546,7 @@ def digitize_all(image: Any, calibration: Any = None, *, spacing_mm: float = 0.5
                     def style_of(p, w=weight):
                         return _line_style(w, p)
                 chains = _candidate_chains(mask, px_per_mm, k > 0, max_gap_mm,
-                                           min_length_mm, split_junctions=k == 0,
+                                           min_length_mm, split_junctions=k == 0, cut=cut,
                                            style_of=style_of, attach_crumbs=True)
             except InputError:
                 continue  # this ink holds no curve (text, a legend sample)
@@ -1367,33 +1556,47 @@ def digitize_all(image: Any, calibration: Any = None, *, spacing_mm: float = 0.5
                          f"inside the plot area)")
     found.sort(key=lambda f: -f[0].data_length)
     descriptions = tuple(_describe_found(f[0], f[4], cal, offset) for f in found)
+    # Curves of one ink run close together: their centre lines keep to their own stroke.
     return [_trace_chain(c, weight, mask, strong, cal, i + 1, colour, descriptions, spacing_mm,
-                         offset)
+                         offset, isolate=_is_grey(colour))
             for i, (c, weight, mask, strong, colour) in enumerate(found)]
 
 
+#: Skeletons of broken (dashed, dotted) strokes are cut within this many px of solid ones:
+#: a broken curve may run under a solid one and another come out there.  (4 px cuts more
+#: such false joins but leaves gaps too long to bridge where curves cross at shallow angles.)
+CUT_PX = 3
+
+
 def _style_layers(weight: np.ndarray, region: np.ndarray, level: float, px_per_mm: float
-                  ) -> list[np.ndarray]:
+                  ) -> tuple[list[np.ndarray], list[np.ndarray | None]]:
     """Split one ink into a layer of unbroken strokes and one of broken (dashed, dotted) ones.
 
     Curves of one ink (an all-black figure) are told apart by their line style.  The strokes
     above ``level`` are cut into connected pieces without joining dashes: pieces longer than
     12 stroke widths (and 3 mm) are unbroken lines, the others dashes and dots.  Each layer is
     then traced on its own, so a solid curve crossing a dashed one does not absorb it.
+
+    Returns the layers and, for each, the pixels where its skeleton is cut (or None): the
+    broken layer is cut within ``CUT_PX`` of the unbroken strokes, where a broken curve may
+    run under a solid one and another one come out (the pieces are then matched by direction
+    and style instead of being joined by the skeleton).
     """
     from scipy import ndimage
 
     raw = region & (weight > level)
     if raw.sum() < 20:
-        return [region]
+        return [region], [None]
     labels, n = ndimage.label(raw, structure=np.ones((3, 3), bool))
     area = np.bincount(labels.ravel())
     edt = ndimage.distance_transform_edt(raw)
     width = float(np.clip(2.0 * np.percentile(edt[raw], 90.0), 1.0, 8.0))
     long_ = area / width >= max(12.0 * width, 3.0 * px_per_mm)
     long_[0] = False
-    solid = ndimage.binary_dilation(long_[labels], iterations=2)
-    return [region & solid, region & ~solid]
+    core = long_[labels]
+    solid = ndimage.binary_dilation(core, iterations=2)
+    cut = ndimage.binary_dilation(core, iterations=CUT_PX)
+    return [region & solid, region & ~solid], [None, cut]
 
 
 def _black_weight(rgb: np.ndarray, others: list[np.ndarray]) -> np.ndarray:

@@ -111,8 +111,9 @@ def make_figure(seed: int, *, n_curves: int | None = None, black: bool | None = 
     seed : int
         Every random choice comes from ``numpy.random.default_rng(seed)``.
     n_curves : int, optional
-        Number of vowel outlines, 1-7 (all-black figures: 1-4, one per line style).
-        Default: drawn from 2-7 (2-4 for black figures).
+        Number of vowel outlines, 1-7.  All-black figures give each curve its own line style
+        up to 4 curves; with 5-7 the styles repeat (in the same order).  Default: drawn
+        from 2-7 (2-4 for black figures).
     black : bool, optional
         All curves black, told apart by line style.  Default: one figure in four.
     scanned : bool, optional
@@ -133,14 +134,14 @@ def make_figure(seed: int, *, n_curves: int | None = None, black: bool | None = 
     black = bool(rng.uniform() < 0.25) if black is None else bool(black)
     scanned = bool(rng.uniform() < 0.5) if scanned is None else bool(scanned)
     palate = bool(rng.uniform() < 0.5) if palate is None else bool(palate)
-    top = 4 if black else 7
-    n = int(rng.integers(2, top + 1)) if n_curves is None else int(n_curves)
-    if not 1 <= n <= top:
-        raise InputError(f"n_curves must be 1..{top} for a {'black' if black else 'colour'} "
-                         f"figure, got {n_curves}")
+    # The default draw has at most one black curve per line style; more may be asked for.
+    n = int(rng.integers(2, (4 if black else 7) + 1)) if n_curves is None else int(n_curves)
+    if not 1 <= n <= 7:
+        raise InputError(f"n_curves must be 1..7, got {n_curves}")
     keys = [VOWEL_ORDER[i] for i in sorted(rng.choice(len(VOWEL_ORDER), n, replace=False))]
     if black:
-        styles = [str(s) for s in rng.permutation(list(FIGURE_STYLES))[:n]]
+        order = [str(s) for s in rng.permutation(list(FIGURE_STYLES))]
+        styles = [order[i % len(order)] for i in range(n)]  # 5-7 curves: styles repeat
         colors = ["#000000"] * n
     else:
         colors = [FIGURE_COLORS[i] for i in rng.permutation(len(FIGURE_COLORS))[:n]]

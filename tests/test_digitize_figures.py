@@ -188,3 +188,106 @@ def test_our_own_images_without_their_sidecar_calibrate_from_the_ticks(tmp_path,
     image.write_bytes(dataset_path(name).read_bytes())  # the title, palate and labels remain
     d = curve_distance(digitize(image), load_truth(dataset_path(name)))
     assert d.mean <= MEAN_MM and d.max <= MAX_MM, d
+
+
+# ---------------------------------------------------------------------------- all-black figures
+def test_black_figures_may_hold_up_to_seven_curves_with_repeated_styles(figures):
+    f = make_figure(3, black=True, n_curves=6, scanned=False, palate=False)
+    styles = [c.style for c in f.curves]
+    assert len(styles) == 6 and set(styles) == set(FIGURE_STYLES)
+    assert styles[4:] == styles[:2]  # the style order starts again
+    with pytest.raises(ValueError, match="n_curves must be 1..7"):
+        make_figure(3, black=True, n_curves=8)
+    # the default draw is unchanged: at most one black curve per style
+    assert len({c.style for c in figures["black"].curves}) == len(figures["black"].curves)
+
+
+@pytest.mark.parametrize(("seed", "scanned", "styles"), [
+    (1000, False, ("solid", "dashed", "dashdot")),  # three curves crossing at one point
+    (1015, True, ("solid", "dotted")),  # a dotted curve crosses a dash-dot one beside a solid
+])
+def test_black_curves_are_followed_through_their_crossings(seed, scanned, styles):
+    f = make_figure(seed, black=True, n_curves=3, scanned=scanned)
+    traces = digitize_all(f.image)
+    for curve in f.curves:
+        if curve.style not in styles:
+            continue
+        got, d = _match(traces, curve)
+        assert d.mean <= MEAN_MM and d.max <= MAX_MM, (curve.style, d)
+        assert got.style == curve.style
+        assert np.linalg.norm(got.points_mm[0] - curve.points_mm[0]) < 1.0
+        assert np.linalg.norm(got.points_mm[-1] - curve.points_mm[-1]) < 1.0
+
+
+def _line(start, angle_deg, length, step=1.0):
+    t = np.arange(0.0, length, step)[:, None]
+    return np.asarray(start, float) + t * np.array([np.cos(np.radians(angle_deg)),
+                                                    np.sin(np.radians(angle_deg))])
+
+
+def test_pieces_meeting_at_a_crossing_pair_up_by_the_smallest_turn():
+    from data_synthetic.digitize import _Chain, _match_chains
+
+    # Two straight strokes crossing at 30 degrees at the origin, each cut 6 px around the
+    # crossing.  The branch of the other stroke is nearer to each end than its own
+    # continuation, but it turns by 30 degrees.
+    def piece(start, angle, length, style=None):
+        p = _line(start, angle, length)
+        return _Chain(p, np.ones(len(p), bool), 1, [], style)
+
+    a_in = piece(-106.0 * np.array([1.0, 0.0]), 0.0, 100.0)
+    a_out = piece(6.0 * np.array([1.0, 0.0]), 0.0, 100.0)
+    u = np.array([np.cos(np.radians(30.0)), np.sin(np.radians(30.0))])
+    b_in = piece(-106.0 * u, 30.0, 100.0)
+    b_out = piece(6.0 * u, 30.0, 100.0)
+    chains = _match_chains([a_in, b_out, b_in, a_out], max_gap_px=40.0)
+    assert len(chains) == 2
+    for c in chains:
+        ends = c.points[[0, -1]]
+        direction = (ends[1] - ends[0]) / np.linalg.norm(ends[1] - ends[0])
+        # each chain is one straight stroke: every point on the line through its ends
+        rel = c.points - ends[0]
+        off = np.abs(rel[:, 0] * direction[1] - rel[:, 1] * direction[0])
+        assert off.max() < 0.5
+        assert np.count_nonzero(~c.is_data) > 5  # the bridged crossing
+    # Two line styles are never joined, however well they line up.
+    dashed, dotted = piece((0.0, 0.0), 0.0, 50.0, "dashed"), piece((60.0, 0.0), 0.0, 50.0,
+                                                                    "dotted")
+    assert len(_match_chains([dashed, dotted], max_gap_px=40.0)) == 2
+    assert len(_match_chains([dashed, piece((60.0, 0.0), 0.0, 50.0)], max_gap_px=40.0)) == 1
+
+
+def test_a_corner_between_two_line_styles_cuts_the_path():
+    from data_synthetic.digitize import _split_corners
+
+    px_per_mm = 8.0
+    first = _line((0.0, 0.0), 0.0, 120.0)
+    corner = first[-1] + 1.0
+    bend = lambda turn: np.vstack([first, _line(corner, turn, 120.0)])  # noqa: E731
+
+    def by_side(points):  # a stand-in for the style reading: left and right of the corner
+        return "dotted" if points[:, 0].mean() < 100.0 else "dashdot"
+
+    def one_style(points):
+        return "dotted"
+
+    assert len(_split_corners(bend(20.0), px_per_mm, by_side)) == 2
+    assert len(_split_corners(bend(20.0), px_per_mm, one_style)) == 1  # a bend of one curve
+    assert len(_split_corners(bend(45.0), px_per_mm, one_style)) == 2  # too sharp for one
+    assert len(_split_corners(bend(5.0), px_per_mm, by_side)) == 1  # smooth: no corner
+    parts = _split_corners(bend(45.0), px_per_mm, one_style)
+    assert parts[0][:, 0].max() < corner[0] and parts[1][:, 0].min() > corner[0] - 3.0
+
+
+def test_a_profile_keeps_only_the_ink_of_its_own_stroke():
+    from data_synthetic.digitize import _own_run
+
+    offsets = np.arange(-6.0, 6.01, 0.5)
+    own = np.exp(-0.5 * ((offsets - 0.5) / 0.8) ** 2)
+    other = np.exp(-0.5 * ((offsets - 5.0) / 0.8) ** 2)  # a neighbouring stroke of the same ink
+    prof = np.clip(np.vstack([own + other, other]) - 0.1, 0.0, None)
+    cut = _own_run(prof, offsets)
+    assert np.all(cut[0][offsets > 3.0] == 0.0) and cut[0][offsets == 0.5][0] > 0.9
+    assert np.all(cut[1] == 0.0)  # no ink near the centre: nothing of the other stroke
+    centroid = (cut[0] * offsets).sum() / cut[0].sum()
+    assert abs(centroid - 0.5) < 0.05
