@@ -10,6 +10,12 @@ fitted to the sensors and the whole held-out contour:
   traced wall as palate) on shapes 0-19; sensors read off shapes 20-39 (vallecula to tip,
   85-108 mm) at their distances behind the contour's anterior end.
 
+For the Maeda speaker, also its floor: the two-sided RMS of its own 20 fitted poses against
+their contours (no held-out shape can be placed closer than the model reaches), and how far
+each fitted pose's dorsal outline runs past its contour's anterior end (the sensors' arc
+lengths are read from that end, the model's from its outline's tip end: a difference that
+varies from shape to shape slides the sensors along the tongue).
+
 Then the batched speed: frames per second of a 1000-frame sequence (warm: compiled once).
 
 Run: ``python benchmarks/bench_points.py``.
@@ -28,6 +34,7 @@ from fitting import two_sided
 from fitting._points import contour_points_at
 from jtongue import Palate, presets
 from jtongue.geometry import dorsal_outline
+from jtongue.geometry._outline import nearest_on_polyline
 from jtongue.speaker import Speaker
 
 SETS = {
@@ -60,7 +67,7 @@ def bundled() -> tuple[Speaker, list[np.ndarray]]:
     return sub, [dorsal_outline(sp.params(n)) for n in held]
 
 
-def maeda_split() -> tuple[Speaker, list[np.ndarray]]:
+def maeda_split() -> tuple[Speaker, list[np.ndarray], dict[str, np.ndarray]]:
     contours = maeda.contours()
     names = sorted(n for n in contours if n.startswith("shape_"))
     t0 = time.perf_counter()
@@ -68,7 +75,24 @@ def maeda_split() -> tuple[Speaker, list[np.ndarray]]:
                               Palate.from_contour(maeda.wall()), tip="visible", name="maeda-20")
     print(f"Maeda speaker (shapes 0-19): {fit.message}, {time.perf_counter() - t0:.0f} s",
           flush=True)
-    return fit.speaker, [contours[n] for n in names[20:]]
+    return fit.speaker, [contours[n] for n in names[20:]], {n: contours[n] for n in names[:20]}
+
+
+def floor(speaker: Speaker, fitted: dict[str, np.ndarray]) -> None:
+    """The speaker's own fit of its shapes (the floor) and the tip-end offsets of its poses."""
+    rms = np.array([two_sided(speaker.params(n), c)[0] for n, c in fitted.items()])
+    past = []
+    for n, c in fitted.items():
+        back = np.asarray(dorsal_outline(speaker.params(n)))[::-1]  # tip -> root
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(back, axis=0), axis=1))])
+        _, _, k, t = nearest_on_polyline(np.asarray(c, dtype=float)[-1:], back)
+        k1 = np.minimum(k + 1, len(s) - 1)
+        past.append(float((s[k] + t * (s[k1] - s[k]))[0]))
+    past = np.array(past)
+    print(f"Maeda floor: fitted shapes' two-sided RMS median {np.median(rms):.2f} mean "
+          f"{rms.mean():.2f} worst {rms.max():.2f} mm; model outline past the contour's "
+          f"anterior end: median {np.median(past):.1f}, range {past.min():.1f}-{past.max():.1f}"
+          " mm", flush=True)
 
 
 def speed(speaker: Speaker, contours: list[np.ndarray], n: int = 1000) -> float:
@@ -88,7 +112,9 @@ def main() -> None:
     print(*header)
     sub, held = bundled()
     rows = evaluate("bundled (held out)", sub, held)
-    rows += evaluate("Maeda 20/20", *maeda_split())
+    sp, maeda_held, fitted = maeda_split()
+    floor(sp, fitted)
+    rows += evaluate("Maeda 20/20", sp, maeda_held)
     print()
     print(_common.table(rows, header))
     fps = speed(sub, held)
