@@ -1,6 +1,7 @@
 """Acoustics: the tube against maedeep's committed numbers, the area function, the whole chain.
 
-The reference numbers (``data_synthetic/maeda/acoustics.json``) were written by
+The reference numbers (``data_synthetic/maeda/acoustics.json`` and the held-out
+``acoustics_heldout.json``) were written by
 ``tools/extract_maeda_acoustics.py`` with maedeep 0.1.3; the tests never need maedeep.
 """
 
@@ -16,8 +17,8 @@ import pytest
 from data_synthetic import maeda
 from jtongue import InputError, Palate, ShapeParams, acoustics as ac, presets
 
-#: Below this smallest area (mm^2) the tract is nearly closed: the peaks of |H| and ESPRIT's
-#: poles (maedeep's formants) part at a very low F1 (see docs/acoustics.md).
+#: Below this smallest area (mm^2) the tract is nearly closed: its F1 is low and maedeep's
+#: ESPRIT (its formants) misplaces it there (see docs/acoustics.md).
 NEAR_CLOSURE_MM2 = 5.0
 
 
@@ -30,12 +31,31 @@ def refs():
 
 
 @pytest.fixture(scope="module")
-def tube(refs):
+def heldout():
+    """The held-out set (another seed, 532 vectors): nothing in the tube was tuned on it."""
+    doc = json.loads((maeda.maeda_dir() / "acoustics_heldout.json").read_text())
+    cases = doc["random"]
+    A = np.array([c["area_mm2"] for c in cases])
+    L = np.repeat(np.array([[c["section_mm"]] for c in cases]), A.shape[1], axis=1)
+    return A, L, np.array([c["formants_hz"] for c in cases])
+
+
+@pytest.fixture(scope="module")
+def both(refs, heldout):
+    """The tube's resonances of the committed cases and the held-out set, in one call."""
     _, cases = refs
     A = np.array([c["area_mm2"] for c in cases])
     L = np.array([c["length_mm"] for c in cases])
-    F, B = ac.tube_resonances(A, L, 4)
-    return A, L, np.asarray(F), np.asarray(B), np.array([c["formants_hz"] for c in cases])
+    ref = np.array([c["formants_hz"] for c in cases])
+    AA, LL = np.concatenate([A, heldout[0]]), np.concatenate([L, heldout[1]])
+    F, B = (np.asarray(v) for v in ac.tube_resonances(AA, LL, 4))
+    return len(A), AA, LL, F, B, np.concatenate([ref, heldout[2]])
+
+
+@pytest.fixture(scope="module")
+def tube(both):
+    n, A, L, F, B, ref = both
+    return A[:n], L[:n], F[:n], B[:n], ref[:n]
 
 
 def test_tube_formants_match_maedeep_within_2_percent(tube):
@@ -44,8 +64,22 @@ def test_tube_formants_match_maedeep_within_2_percent(tube):
     open_ = A.min(1) >= NEAR_CLOSURE_MM2
     assert open_.sum() >= 75
     assert err[open_].max() <= 0.02, err[open_].max()
-    assert np.median(err) <= 0.003
-    # nearly closed tracts too, but for the few where F1 falls below ~150 Hz
+    assert np.median(err) <= 1e-4
+    # nearly closed tracts too, but for the few where maedeep's F1 is below ~150 Hz
+    assert (err.max(1) <= 0.02).mean() >= 0.95
+
+
+def test_held_out_formants_match_maedeep(both):
+    """532 vectors of another seed: F1-F3 within 2 % wherever maedeep's F1 is at least 200 Hz
+    (hidden poles included: those that make no peak of ``|H|``); below, maedeep's ESPRIT on its
+    50 Hz grid (a 10 ms impulse response) misplaces or splits F1 (docs/acoustics.md)."""
+    n, _, _, F, _, ref = both
+    F, ref = F[n:], ref[n:]
+    err = np.abs(F[:, :3] / ref[:, :3] - 1)
+    high = ref[:, 0] >= 200
+    assert high.sum() >= 450
+    assert err[high].max() <= 0.01, err[high].max()
+    assert np.median(err) <= 1e-4
     assert (err.max(1) <= 0.02).mean() >= 0.95
 
 

@@ -16,6 +16,13 @@ frame) and its lip opening.  It is run by hand with an interpreter that has maed
 ``tools/extract_maeda.py``), never by the tests: they read the JSON::
 
     /path/to/venv/bin/python tools/extract_maeda_acoustics.py
+    /path/to/venv/bin/python tools/extract_maeda_acoustics.py --held-out
+
+``--held-out`` writes a second, larger set from another seed (:data:`HELD_OUT_SEED`,
+:data:`HELD_OUT_COUNT` draws) into ``data_synthetic/maeda/acoustics_heldout.json``: the
+parameter vector, the area function (5 significant digits), the one section length of the 40
+equal tubes and the formants of each, nothing else, to keep the file small.  The tests check
+the tube on it as on the first set, but nothing was tuned on it.
 
 ``maedeep.parametric/__init__`` imports TensorFlow, so the package ``maedeep.parametric`` is
 registered as an empty namespace and only ``_forwardmapping`` (with ``modeltools``) is loaded.
@@ -39,6 +46,9 @@ COUNT = 60
 #: wider lip range closes the lips: maedeep's lip height is clipped at 0, its area function
 #: then has a closed section and its formants are 0).
 HALF_RANGE = np.array([2.0, 2.0, 2.0, 2.0, 1.5, 1.5, 1.5])
+#: The held-out set: another seed, more draws, the same ranges.
+HELD_OUT_SEED = 2026
+HELD_OUT_COUNT = 600
 
 
 def load_forwardmapping():
@@ -100,15 +110,54 @@ def case(fm, model: dict, p: np.ndarray, geometry: bool) -> dict:
     return out
 
 
+def held_out(fm, model: dict, out: Path) -> None:
+    """The held-out set: compact cases (areas to 5 significant digits, one section length)."""
+    from importlib.metadata import version
+
+    rng = np.random.default_rng(HELD_OUT_SEED)
+    draws = rng.uniform(-1.0, 1.0, (HELD_OUT_COUNT, 7)) * HALF_RANGE
+    cases, closed = [], 0
+    for p in draws:
+        af = fm.articulatory_to_area(p.reshape(-1, 1), model)
+        area, length = af.area[:, 0] * 1e6, af.length[:, 0] * 1e3
+        formants = fm.area_to_formant(af.copy())[:, 0]
+        if not np.all(formants[:3] > 0):
+            closed += 1
+            continue
+        assert np.ptp(length) <= 1e-9 * length[0]  # 40 equal tubes
+        cases.append({
+            "params": [round(float(v), 4) for v in p],
+            "area_mm2": [float(f"{a:.5g}") for a in area],
+            "section_mm": round(float(length[0]), 6),
+            "formants_hz": [round(float(f), 2) for f in formants],
+        })
+    doc = {
+        "source": f"maedeep {version('maedeep')} (parametric._forwardmapping)",
+        "seed": HELD_OUT_SEED, "drawn": HELD_OUT_COUNT, "closed_dropped": closed,
+        "half_range_std": HALF_RANGE.tolist(),
+        "random": cases,
+    }
+    out.write_text(json.dumps(doc, separators=(",", ":")) + "\n")
+    print(f"wrote {len(cases)} held-out cases ({closed} closed, dropped) to {out}")
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=REPO / "data_synthetic" / "maeda" /
-                    "acoustics.json")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="output JSON (default data_synthetic/maeda/acoustics.json, or "
+                         "acoustics_heldout.json with --held-out)")
+    ap.add_argument("--held-out", action="store_true",
+                    help="write the larger held-out set of another seed instead")
     args = ap.parse_args(argv)
     from importlib.metadata import version
 
     fm = load_forwardmapping()
     model = fm.check_model(None)
+    folder = REPO / "data_synthetic" / "maeda"
+    if args.held_out:
+        held_out(fm, model, args.out or folder / "acoustics_heldout.json")
+        return
+    args.out = args.out or folder / "acoustics.json"
     rng = np.random.default_rng(SEED)
     draws = rng.uniform(-1.0, 1.0, (COUNT, 7)) * HALF_RANGE
     random_cases, closed = [], 0

@@ -21,12 +21,11 @@ transfer function of maedeep 0.1.3 (``signaltools.ChainMatrix`` and
 ``Waveguide.computetransferfunction``), with its constants (:data:`MAEDA`: air at 37 degC,
 Birkholz's wall parameters), so that the two agree like for like.
 
-Formants are the peaks of ``|H|``: a fixed frequency grid finds the first ``n`` local maxima,
-then three parabolic refinements on ``log |H|`` at 3 points around each (steps
-:data:`REFINE_STEPS_HZ`) place each peak; the bandwidth is the -3 dB width of a single
-resonance with that curvature (``B = 2 / sqrt(-d^2 log|H| / df^2)``).  All arrays are
-fixed-size, so every function jits, vmaps and differentiates (the formant is a smooth
-function of the areas between the grid cells' changes of peak).  A missing peak is NaN.
+Formants are the poles ``F + j B / 2`` of ``H`` (the zeros of ``A - C Z_rad`` in the complex
+frequency plane; ``B`` is the bandwidth), what maedeep's ESPRIT estimates: counted by the phase
+of the denominator along a line below the real axis, then placed by Newton steps in the
+complex plane (:func:`_resonances`).  Every array is fixed-size, so every function jits, vmaps
+and differentiates (the gradient is the implicit one of the pole).  A missing formant is NaN.
 """
 
 from __future__ import annotations
@@ -86,12 +85,25 @@ MAEDA = TubeConstants()
 #: A lossless tube with an ideal open end: formants (2k - 1) c / 4L for a uniform tube.
 LOSSLESS = TubeConstants(losses=False, radiation=False)
 
-#: Coarse frequency grid of the peak search, Hz.
-GRID_START_HZ = 50.0
-GRID_STEP_HZ = 50.0
-GRID_STOP_HZ = 5000.0
-#: Steps of the two parabolic refinements around each coarse peak, Hz.
-REFINE_STEPS_HZ = (12.0, 3.0, 1.0)
+#: Lowest formant, Hz: a pole of the tube below it (a nearly closed tract's mode on the
+#: yielding wall, whose mass and stiffness resonate at about 100 Hz) is not counted, as
+#: maedeep's ESPRIT counts no pole below 100 Hz.
+FLOOR_HZ = 100.0
+#: Smallest quality factor ``F / B`` of a formant: a nearly closed tract has, besides its
+#: formants, heavily damped low poles (70-130 Hz, ``B`` 20-60 Hz: the constriction's air
+#: mass on the yielding wall) that make no peak of ``|H|``; they are not counted.
+MIN_Q = 3.0
+#: Formants are searched up to this frequency, Hz (maedeep's band, 0-5000 Hz).
+SEARCH_STOP_HZ = 5000.0
+#: The pole-counting line: every ``SEARCH_STEP_HZ`` from ``SEARCH_START_HZ``, at
+#: ``SEARCH_OFFSET_HZ`` below the real frequency axis (see :func:`_resonances`).
+SEARCH_START_HZ = 25.0
+SEARCH_STEP_HZ = 100.0
+SEARCH_OFFSET_HZ = 100.0
+#: Newton steps in the complex frequency plane from each counted pole's first estimate.
+NEWTON_STEPS = 6
+#: Poles counted beyond ``n`` (those below :data:`FLOOR_HZ` are then dropped).
+EXTRA_POLES = 2
 
 
 def _check_tube(area_mm2, length_mm) -> None:
@@ -110,45 +122,87 @@ def _check_tube(area_mm2, length_mm) -> None:
             raise InputError("length_mm must be finite and > 0 in every section")
 
 
-def _denominator(area_m2, length_m, freq_hz, k: TubeConstants):
-    """``A - C Z_rad`` of the lips-first chain at ``freq_hz`` (shape ``(F,)``); H = 1 / it."""
-    w = 2 * jnp.pi * jnp.asarray(freq_hz)[:, None]  # (F, 1)
+def _mul(ar, ai, br, bi):
+    return ar * br - ai * bi, ar * bi + ai * br
+
+
+def _sqrt(ur, ui):
+    """Principal square root of ``u`` where ``Re u > 0`` (``|Im sqrt| = |Im u| / 2 Re sqrt``)."""
+    m = jnp.sqrt(ur * ur + ui * ui)
+    sr = jnp.sqrt(0.5 * (m + ur))
+    return sr, ui / (2 * sr)
+
+
+def _denominator_parts(area_m2, length_m, wr, wi, k: TubeConstants):
+    """``A - C Z_rad`` of the lips-first chain at the complex angular frequencies
+    ``wr + j wi`` (shape ``(F,)``), as its real and imaginary parts.
+
+    Real arithmetic on float64 pairs (XLA:CPU vectorises it; complex128 it does not), and only
+    the first column of the chain product: ``(A, C) = T_{N-1} ... T_0 (1, 0)``, two
+    matrix-vector products per section instead of a 2x2 matrix product.  The formulas hold for
+    complex frequencies too (the pole search evaluates them off the real axis): ``g`` is
+    ``j sqrt(-Z Y)``, whose branch cut (``Z Y`` positive real) is far from the frequencies used,
+    where ``-Z Y`` is near ``w^2 / c^2``.
+    """
+    wr, wi = wr[:, None], wi[:, None]
     A = area_m2[None, :]
     S = 2 * jnp.sqrt(A * jnp.pi)
     y0 = A / (k.rho * k.c)
-    jw = 1j * w
     if k.losses:
-        R = S * jnp.sqrt(k.rho * k.mu * w) / (2 * math.sqrt(2) * A ** 2)
-        G = ((k.adiabatic - 1) * S / (k.rho * k.c ** 2)
-             * jnp.sqrt(k.heat_conduction * w / (2 * k.specific_heat * k.rho)))
-        z_wall = (k.wall_resistance + jw * k.wall_mass + k.wall_stiffness / jw) / S ** 2
-        g = jnp.sqrt((R + jw * k.rho / A) * (G + jw * y0 / k.c + 1 / z_wall))
+        swr, swi = _sqrt(wr, wi)  # sqrt(w) of the viscous and thermal terms
+        cr = S * math.sqrt(k.rho * k.mu) / (2 * math.sqrt(2) * A ** 2)
+        cg = ((k.adiabatic - 1) * S / (k.rho * k.c ** 2)
+              * math.sqrt(k.heat_conduction / (2 * k.specific_heat * k.rho)))
+        # Z = R + j w rho / A, with j w = -wi + j wr
+        zr, zi = cr * swr - wi * (k.rho / A), cr * swi + wr * (k.rho / A)
+        # 1 / Z_wall = S^2 / (r_w + j w m_w + k_w / (j w)), k_w / (j w) = -j k_w conj(w) / |w|^2
+        ww = wr * wr + wi * wi
+        wallr = k.wall_resistance - wi * k.wall_mass - k.wall_stiffness * wi / ww
+        walli = wr * k.wall_mass - k.wall_stiffness * wr / ww
+        inv = (S * S) / (wallr * wallr + walli * walli)
+        yr = cg * swr - wi * (y0 / k.c) + inv * wallr
+        yi = cg * swi + wr * (y0 / k.c) - inv * walli
+        pr, pi_ = _mul(zr, zi, yr, yi)
+        sr, si = _sqrt(-pr, -pi_)
+        gr, gi = -si, sr  # g = j sqrt(-Z Y)
     else:
-        g = jw / k.c + 0 * A
-    # cosh and sinh from one exponential (the transcendental functions dominate the cost)
-    e = jnp.exp(g * length_m[None, :])
-    inv = 1 / e
-    ch, sh = 0.5 * (e + inv), 0.5 * (e - inv)
-    # The chain is taken lips first: T_{N-1} ... T_0, each T = [[ch, p], [q, ch]]; the 2x2
-    # products are written out elementwise (a batched 2x2 matmul is slow on XLA:CPU).
-    p, q = -sh / y0, -y0 * sh
+        gr, gi = -wi / k.c + 0 * A, wr / k.c + 0 * A
+    el = jnp.exp(gr * length_m[None, :])
+    cosb, sinb = jnp.cos(gi * length_m[None, :]), jnp.sin(gi * length_m[None, :])
+    cha, sha = 0.5 * (el + 1 / el), 0.5 * (el - 1 / el)
+    chr_, chi = cha * cosb, sha * sinb  # cosh(g l)
+    shr, shi = sha * cosb, cha * sinb  # sinh(g l)
+    seq = tuple(jnp.moveaxis(v, 1, 0) for v in
+                (chr_, chi, -shr / y0, -shi / y0, -y0 * shr, -y0 * shi))
 
-    def step(acc, m):
-        a_, b_, c_, d_ = acc
-        ch_k, p_k, q_k = m
-        return (a_ * ch_k + b_ * q_k, a_ * p_k + b_ * ch_k,
-                c_ * ch_k + d_ * q_k, c_ * p_k + d_ * ch_k), None
+    def step(v, m):
+        v1r, v1i, v2r, v2i = v
+        c_r, c_i, p_r, p_i, q_r, q_i = m
+        a1r, a1i = _mul(c_r, c_i, v1r, v1i)
+        a2r, a2i = _mul(p_r, p_i, v2r, v2i)
+        b1r, b1i = _mul(q_r, q_i, v1r, v1i)
+        b2r, b2i = _mul(c_r, c_i, v2r, v2i)
+        return (a1r + a2r, a1i + a2i, b1r + b2r, b1i + b2i), None
 
-    one = jnp.ones_like(ch[:, 0])
+    one = jnp.ones_like(wr[:, 0] + 0 * A[:, 0])
     zero = jnp.zeros_like(one)
-    seq = tuple(jnp.moveaxis(v, 1, 0)[::-1] for v in (ch, p, q))
-    (a, _, c, _), _ = jax.lax.scan(step, (one, zero, zero, one), seq)
-    if k.radiation:
-        w1 = w[:, 0]
-        z_rad = (k.rho * w1 ** 2 / (2 * jnp.pi * k.c)
-                 + 1j * 8 * k.rho * w1 / (3 * jnp.pi ** 1.5 * jnp.sqrt(area_m2[-1])))
-        return a - c * z_rad
-    return a
+    (ar, ai, cr_, ci), _ = jax.lax.scan(step, (one, zero, zero, zero), seq)
+    if not k.radiation:
+        return ar, ai
+    w1r, w1i = wr[:, 0], wi[:, 0]
+    w2r, w2i = _mul(w1r, w1i, w1r, w1i)
+    mass = 8 * k.rho / (3 * jnp.pi ** 1.5 * jnp.sqrt(area_m2[-1]))
+    radr = k.rho / (2 * jnp.pi * k.c) * w2r - mass * w1i
+    radi = k.rho / (2 * jnp.pi * k.c) * w2i + mass * w1r
+    mr, mi = _mul(cr_, ci, radr, radi)
+    return ar - mr, ai - mi
+
+
+def _denominator(area_m2, length_m, freq_hz, k: TubeConstants):
+    """``A - C Z_rad`` of the lips-first chain at real ``freq_hz`` (shape ``(F,)``), complex."""
+    w = 2 * jnp.pi * jnp.asarray(freq_hz, dtype=float)
+    dr, di = _denominator_parts(area_m2, length_m, w, jnp.zeros_like(w), k)
+    return dr + 1j * di
 
 
 def transfer_function(area_mm2, length_mm, freq_hz, *,
@@ -178,42 +232,83 @@ def _transfer(area_mm2, length_mm, freq_hz, k):
     return 1 / _denominator(area_mm2 * 1e-6, length_mm * 1e-3, freq_hz, k)
 
 
-def _grid() -> np.ndarray:
-    n = int(round((GRID_STOP_HZ - GRID_START_HZ) / GRID_STEP_HZ)) + 1
-    return GRID_START_HZ + GRID_STEP_HZ * np.arange(n)
-
-
-def _log_mag(area_m2, length_m, f, k):
-    return -jnp.log(jnp.abs(_denominator(area_m2, length_m, f, k)))
-
-
-def _parabola(f, h, y):
-    """Vertex and curvature of the parabola through ``(f - h, f, f + h)``, values ``y`` (n, 3)."""
-    y0, y1, y2 = y[:, 0], y[:, 1], y[:, 2]
-    curv = (y0 - 2 * y1 + y2)
-    # A concave triple (a peak) has curv < 0; clip the step to the bracket.
-    step = jnp.clip(0.5 * (y0 - y2) / jnp.where(curv < 0, curv, -1e-30), -1.0, 1.0)
-    return f + h * step, curv / h ** 2
+def _search_grid() -> np.ndarray:
+    n = int(np.ceil((SEARCH_STOP_HZ - SEARCH_START_HZ) / SEARCH_STEP_HZ)) + 2
+    return SEARCH_START_HZ + SEARCH_STEP_HZ * np.arange(n)
 
 
 @partial(jax.jit, static_argnames=("n", "k"))
 def _resonances(area_mm2, length_mm, n, k):
-    area_m2, length_m = area_mm2 * 1e-6, length_mm * 1e-3
-    grid = jnp.asarray(_grid())
-    y = _log_mag(area_m2, length_m, grid, k)
-    peak = (y[1:-1] > y[:-2]) & (y[1:-1] >= y[2:])
-    idx = jnp.nonzero(peak, size=n, fill_value=-1)[0]
-    found = idx >= 0
-    i = jnp.where(found, idx + 1, 1)
-    tri = jnp.stack([y[i - 1], y[i], y[i + 1]], -1)
-    f, curv = _parabola(grid[i], GRID_STEP_HZ, tri)
-    for h in REFINE_STEPS_HZ:
-        pts = (f[:, None] + h * jnp.array([-1.0, 0.0, 1.0])[None]).reshape(-1)
-        tri = _log_mag(area_m2, length_m, pts, k).reshape(n, 3)
-        f, curv = _parabola(f, h, tri)
-    bw = 2 / jnp.sqrt(jnp.maximum(-curv, 1e-30))
-    nan = jnp.full_like(f, jnp.nan)
-    return jnp.where(found, f, nan), jnp.where(found, bw, nan)
+    """The first ``n`` poles of ``H`` above :data:`FLOOR_HZ`: (frequencies, bandwidths), Hz.
+
+    1. Count: along the line ``f - j SEARCH_OFFSET_HZ`` (below every pole: a passive tube's
+       poles ``F + j B / 2`` lie above the real axis) the phase of the denominator ``D`` rises
+       by pi at each pole passed, smoothly (the offset widens every pole's phase step to at
+       least the grid step), whatever the pole's residue: a pole hidden in a neighbour's
+       flank, with no peak of ``|H|``, is counted.  Where the phase crosses
+       ``(m + 1/2) pi`` is the ``m``-th pole's first estimate, its slope there the width.
+    2. Newton steps on ``D(f) = 0`` in the complex plane from each estimate (steps clipped to
+       half a grid step), ``D'`` by forward differentiation (``D`` is holomorphic).
+    3. Gradients: one more Newton step from the converged poles held fixed gives the implicit
+       derivative ``dp = -dD / D'(p)`` (no differentiation through the iterations).
+    """
+    a, l_ = area_mm2 * 1e-6, length_mm * 1e-3
+    m = n + EXTRA_POLES
+    h, off = SEARCH_STEP_HZ, SEARCH_OFFSET_HZ
+    grid = jnp.asarray(_search_grid())
+    two_pi = 2 * jnp.pi
+    a0, l0 = jax.lax.stop_gradient(a), jax.lax.stop_gradient(l_)
+    dr, di = _denominator_parts(a0, l0, two_pi * grid, jnp.full_like(grid, -two_pi * off), k)
+    # phase increment between grid points: the angle of D_{i+1} / D_i
+    inc = jnp.arctan2(dr[:-1] * di[1:] - di[:-1] * dr[1:], dr[:-1] * dr[1:] + di[:-1] * di[1:])
+    psi = jnp.concatenate([jnp.zeros(1), jnp.cumsum(inc)]) / jnp.pi
+    levels = jnp.arange(m) + 0.5
+    above = psi[None, :] >= levels[:, None]
+    found = above.any(1)
+    j = jnp.clip(jnp.argmax(above, 1), 1, len(grid) - 1)
+    rise = psi[j] - psi[j - 1]
+    t = jnp.clip((levels - psi[j - 1]) / jnp.where(rise > 0, rise, 1.0), 0.0, 1.0)
+    fr = grid[j - 1] + h * t
+    # one pole's phase rises at 1 / (b + off) rad/Hz where its half-bandwidth is b
+    fi = jnp.clip(h / (jnp.pi * jnp.maximum(rise, 1e-3)) - off, 1.0, 3 * h)
+
+    def dfun(aa, ll):
+        def d(xr, xi):
+            return _denominator_parts(aa, ll, two_pi * xr, two_pi * xi, k)
+        return d
+
+    d0 = dfun(a0, l0)
+    ones, zeros = jnp.ones(m), jnp.zeros(m)
+
+    def newton(_, state):
+        fr, fi, _, _ = state
+        (vr, vi), (tr, ti) = jax.jvp(d0, (fr, fi), (ones, zeros))
+        den = tr * tr + ti * ti
+        step_r, step_i = (vr * tr + vi * ti) / den, (vi * tr - vr * ti) / den
+        size = jnp.sqrt(step_r * step_r + step_i * step_i)
+        scale = jnp.minimum(1.0, h / jnp.maximum(size, 1e-300))
+        return fr - scale * step_r, fi - scale * step_i, step_r, step_i
+
+    # a loop, not unrolled: one compiled Newton step
+    fr, fi, step_r, step_i = jax.lax.fori_loop(0, NEWTON_STEPS, newton, (fr, fi, zeros, zeros))
+    converged = jnp.sqrt(step_r * step_r + step_i * step_i) < 1e-2
+    fr, fi = jax.lax.stop_gradient(fr), jax.lax.stop_gradient(fi)
+    # the implicit derivative: D(p; a) with a traced, D' at the fixed pole
+    vr, vi = dfun(a, l_)(fr, fi)
+    (_, _), (tr, ti) = jax.jvp(d0, (fr, fi), (ones, zeros))
+    den = tr * tr + ti * ti
+    fr_d = fr - (vr * tr + vi * ti) / den
+    fi_d = fi - (vi * tr - vr * ti) / den
+    earlier = jnp.arange(m)[:, None] > jnp.arange(m)[None, :]
+    ok = (found & converged & (fi > -0.25 * off) & (fr >= FLOOR_HZ) & (fr <= SEARCH_STOP_HZ)
+          & (fr >= MIN_Q * 2 * fi))
+    twin = jnp.any((jnp.abs(fr[:, None] - fr[None, :]) + jnp.abs(fi[:, None] - fi[None, :])
+                    < 1e-2) & earlier & ok[None, :], 1)
+    ok = ok & ~twin
+    order = jnp.argsort(jnp.where(ok, fr, jnp.inf))[:n]
+    keep = ok[order]
+    nan = jnp.full(n, jnp.nan)
+    return jnp.where(keep, fr_d[order], nan), jnp.where(keep, 2 * fi_d[order], nan)
 
 
 def tube_resonances(area_mm2, length_mm, n: int = 4, *,
@@ -226,14 +321,16 @@ def tube_resonances(area_mm2, length_mm, n: int = 4, *,
         Areas (mm^2) and lengths (mm) of the sections, glottis -> lips; leading axes are a
         batch (vmapped).
     n : int
-        How many formants (the first ``n`` peaks of ``|H|`` below :data:`GRID_STOP_HZ`).
+        How many formants (the first ``n`` poles of ``H`` between :data:`FLOOR_HZ` and
+        :data:`SEARCH_STOP_HZ` whose quality factor ``F / B`` is at least :data:`MIN_Q`).
     constants : TubeConstants
         Physical constants and switches (default :data:`MAEDA`).
 
     Returns
     -------
     (F, B) : two (..., n) arrays, Hz
-        Peak frequencies and -3 dB bandwidths; NaN where fewer than ``n`` peaks exist.
+        Pole frequencies and bandwidths (twice the pole's imaginary part, the -3 dB width of
+        an isolated resonance); NaN where fewer than ``n`` formants exist.
     """
     _check_tube(area_mm2, length_mm)
     if not (isinstance(n, int) and n >= 1):
