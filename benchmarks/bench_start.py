@@ -10,14 +10,19 @@
 * second fit: the same command again, which loads the exported program and the compiled code.
 
 It also says whether the first fit traced the solver (it does not while the export shipped in
-``fitting/programs/`` matches the sources: ``python -m fitting._ship`` renews it).
+``fitting/programs/`` matches the sources: ``python -m fitting._ship`` renews it), and where a
+first fit's time goes: one more fresh process on an empty cache runs the steps of
+``jtongue fit CONTOUR`` (one contour) itself and times each (wall and CPU seconds of the
+process, all threads): the imports, reading the contour, the initial poses up to the fit
+program, loading its export, lowering it, XLA's compile, and the solves with the results.
 
-Usage: ``python benchmarks/bench_start.py [--repeat N]``.
+Usage: ``python benchmarks/bench_start.py [--repeat N] [--breakdown-only]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import resource
 import statistics
@@ -51,10 +56,73 @@ def median_of(args: list[str], repeat: int) -> tuple[float, float]:
     return statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs)
 
 
+#: The steps of a first one-contour fit, timed in a fresh process (see the module docstring):
+#: the export's deserialization and XLA's compile are found by wrapping the two jax calls.
+_BREAKDOWN = r"""
+import json, sys, time
+marks = [(time.perf_counter(), time.process_time())]
+rows = []
+def mark(name):
+    now = (time.perf_counter(), time.process_time())
+    rows.append((name, now[0] - marks[-1][0], now[1] - marks[-1][1]))
+    marks.append(now)
+import jtongue
+jtongue.configure()
+import jax
+mark("import jtongue and jax")
+from fitting import fit_contour
+from fitting._cache import quick_compile
+from fitting.readers._api import _read
+mark("import fitting")
+frames, _, _ = _read(sys.argv[1], "auto", units=None, mm_per_px=None, origin_px=None)
+(points,) = frames.values()
+mark("read the contour")
+deserialize, compile_ = jax.export.deserialize, jax.stages.Lowered.compile
+def deserialize_timed(blob):
+    mark("initial poses, the problem")
+    out = deserialize(blob)
+    mark("load the export")
+    return out
+def compile_timed(self, *args, **kwargs):
+    mark("lower the program")
+    out = compile_(self, *args, **kwargs)
+    mark("XLA compile")
+    return out
+jax.export.deserialize = deserialize_timed
+jax.stages.Lowered.compile = compile_timed
+with quick_compile():
+    result = fit_contour(points, name=sys.argv[1])
+json.dumps(result.to_dict())
+mark("solves and results")
+print(json.dumps(rows))
+"""
+
+
+def breakdown() -> list[tuple]:
+    """Wall and CPU seconds of the steps of a first one-contour fit (an empty cache)."""
+    with tempfile.TemporaryDirectory(prefix="jtongue-cache-") as cache:
+        env = {**os.environ, "JTONGUE_CACHE_DIR": cache}
+        env.pop("JAX_COMPILATION_CACHE_DIR", None)
+        proc = subprocess.run([sys.executable, "-c", _BREAKDOWN, str(CONTOUR)], cwd=ROOT,
+                              env=env, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise SystemExit(f"the breakdown failed:\n{proc.stderr[-3000:]}")
+    steps = json.loads(proc.stdout.strip().splitlines()[-1])
+    rows = [(name, f"{wall:.2f}", f"{cpu:.2f}") for name, wall, cpu in steps]
+    rows.append(("total", f"{sum(s[1] for s in steps):.2f}", f"{sum(s[2] for s in steps):.2f}"))
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--repeat", type=int, default=5, help="runs of --help and --version")
+    parser.add_argument("--breakdown-only", action="store_true",
+                        help="only the steps of a first fit")
     opts = parser.parse_args()
+    steps = breakdown()
+    if opts.breakdown_only:
+        print(table(steps, ("first fit, step", "wall s", "cpu s")))
+        return
     rows = []
     for name in ("--help", "--version"):
         wall, cpu = median_of([name], opts.repeat)
@@ -80,6 +148,7 @@ def main() -> None:
     print(f"first fit's notice: {notice}")
     print("first fit traced the solver: " + ("yes (the shipped export is stale: run "
                                               "python -m fitting._ship)" if traced else "no"))
+    print(table(steps, ("first fit, step", "wall s", "cpu s")))
 
 
 if __name__ == "__main__":

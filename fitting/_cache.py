@@ -22,21 +22,26 @@ from jtongue.geometry import _outline
 
 from . import _problem, _programs, _settings
 from ._problem import _Problem, _Spec
-from ._programs import OUTPUT_TREEDEF, SolveOutput, _solve, _solve_batch, _solve_queue
+from ._programs import OUTPUT_TREEDEF, SolveOutput, _solve_batch, _solve_one, _solve_queue
 
 #: Compile options of the fit programs: XLA's defaults.  Its cheapest backend settings
 #: (``xla_backend_optimization_level=0``) compiled them only ~15 % faster and made every fit
 #: about 1.5x slower (benchmarks/bench_fit.py, jax 0.10.2).
 COMPILER_OPTIONS: dict = {}
-#: XLA CPU settings that compile a fit program about 2.2x faster (12 s of CPU instead of 27 s
-#: for the one-contour program; XLA's MLIR fusion emitters off) and run its solver steps about
-#: 30 % slower (a 40-step fit 0.08 -> 0.11 s), with the same results to 1e-14: worth it where
-#: a process fits one contour (the ``jtongue fit`` of one contour, :func:`quick_compile`), not
-#: in a library loop or a batch.
-QUICK_COMPILE_OPTIONS: dict = {"xla_cpu_use_fusion_emitters": False}
+#: XLA CPU settings for a process that fits one contour (the ``jtongue fit`` of one contour,
+#: :func:`quick_compile`), not for a library loop or a batch: XLA's MLIR fusion emitters off
+#: (the compile about 2.2x cheaper than with XLA's defaults) and LLVM's optimisation off
+#: (``xla_backend_optimization_level=0``: with the emitters off, LLVM's passes were about
+#: half of what was left of the compile, XLA's HLO passes the rest).  The one-contour program
+#: then compiles in about a quarter of the CPU time of XLA's defaults, its solver steps run
+#: about 2x slower than with the emitters off alone (about 2.5x slower than the defaults': a
+#: fit of 40 steps ~0.08 -> ~0.2 s), and the results agree with the defaults' to
+#: about 1e-13 mm (benchmarks/bench_start.py, jax 0.10.2).
+QUICK_COMPILE_OPTIONS: dict = {"xla_cpu_use_fusion_emitters": False,
+                               "xla_backend_optimization_level": 0}
 #: A fit program's first compile (trace and XLA) on an idle 2-core machine, for the notice:
 #: with XLA's default options and with :data:`QUICK_COMPILE_OPTIONS`.
-FIRST_COMPILE_SECONDS = {"default": 25.0, "quick": 10.0}
+FIRST_COMPILE_SECONDS = {"default": 20.0, "quick": 5.0}
 #: Exports shipped with the package (``python -m fitting._ship`` writes them): the
 #: one-contour program of a default ``jtongue fit``, so that a first run does not trace it.
 #: A file is used only while its name matches (the same key, sources and versions).
@@ -44,7 +49,7 @@ SHIPPED = Path(__file__).resolve().parent / "programs"
 _compiled: dict = {}
 _quick: set[str] = set()  # the program kinds compiled with QUICK_COMPILE_OPTIONS
 _used: set[Path] = set()  # the exports this process compiled from
-_PROGRAMS = {"one": _solve, "batch": _solve_batch, "queue": _solve_queue}
+_PROGRAMS = {"one": _solve_one, "batch": _solve_batch, "queue": _solve_queue}
 
 
 def _traced_sources() -> list[Path]:

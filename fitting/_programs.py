@@ -1,7 +1,7 @@
 """The fit's solver programs: what is traced, exported and compiled (see :mod:`._cache`).
 
-* ``"one"``: :func:`_solve`, one fit;
-* ``"batch"``: :func:`_solve_batch`, a chunk of fits vmapped (several devices);
+* ``"one"``: :func:`_solve_one`, one fit (the same as :func:`_solve`, in a smaller program);
+* ``"batch"``: :func:`_solve_batch`, a chunk of fits vmapped (several devices; :func:`_solve`);
 * ``"queue"``: :func:`_solve_queue`, a queue of fits on a few vmapped lanes, each lane taking
   the next fit as soon as its own has ended (one device).
 
@@ -192,6 +192,81 @@ def _solve(spec: _Spec, prob: _Problem, solver_name: str, max_steps: int) -> Sol
     # (``sol.aux`` lags one step behind), so the program holds no further copy of them.
     return _outputs(spec, prob, sol.value, sol.state.aux, J_u, sol.result._value,
                     sol.stats["num_steps"])
+
+
+def _solve_one(spec: _Spec, prob: _Problem, solver_name: str, max_steps: int) -> SolveOutput:
+    """One fit, as :func:`_solve` (from whichever of the two poses has the lower loss), in a
+    program without :func:`_start`'s copy of the residuals (a quarter of the one-contour
+    program, and of its compile).
+
+    The least-squares solvers' first step evaluates the residuals at ``u = 0`` (and always
+    accepts that point): the loop takes that step from both poses, keeps the one of the lower
+    loss, exactly :func:`_start`'s choice, and goes on from there as
+    ``optimistix.least_squares`` does (the same steps, stopping rule and result codes), so one
+    copy of the residuals and their Jacobian serves both starts and the solve.  BFGS: as
+    :func:`_solve`.
+    """
+    if solver_name == "bfgs":
+        return _solve(spec, prob, solver_name, max_steps)
+    import optimistix as optx
+
+    solver = _make_solver(solver_name)
+    fn = _lsq_objective
+    opts: dict = {}
+    tags: frozenset = frozenset()
+    ok_code = optx.RESULTS.successful._value
+    u0 = jnp.zeros(len(spec.free_idx))
+    f_struct, aux_struct = jax.eval_shape(fn, u0, (spec, prob))
+    dyn0, static = eqx.partition(solver.init(fn, u0, (spec, prob), opts, f_struct, aux_struct,
+                                             tags), eqx.is_array)
+    poses = ((prob.base, prob.z0), (prob.base_alt, prob.z0_alt))
+
+    def with_pose(pose):
+        return eqx.tree_at(lambda q: (q.base, q.z0), prob, pose)
+
+    def step(y, dyn, pose):
+        # optimistix's loop body: the termination test (and its finiteness check) on the
+        # solver variable before the step
+        args = (spec, with_pose(pose))
+        new_y, state, _ = solver.step(fn, y, args, opts, eqx.combine(dyn, static), tags)
+        term, res = solver.terminate(fn, y, args, opts, state, tags)
+        res = optx.RESULTS.where(jnp.all(jnp.isfinite(y)), res, optx.RESULTS.nonfinite)
+        return new_y, eqx.filter(state, eqx.is_array), term, res._value
+
+    def loss(dyn):
+        # _start's loss at u = 0: the first step's residuals
+        r = eqx.combine(dyn, static).f_info.residual
+        return jnp.where(jnp.all(jnp.isfinite(r)), jnp.sum(r * r), jnp.inf)
+
+    def where(mask, new, old):
+        return jax.tree_util.tree_map(lambda a, b: jnp.where(mask, a, b), new, old)
+
+    # carry: (y, dyn, terminate, result, pose, steps, phase, the first pose's first step);
+    # phase 0: the first pose's first step, 1: the second pose's, 2: the solve goes on
+    def body(c):
+        y, dyn, term, res, pose, steps, phase, first = c
+        lane = step(y, dyn, pose)
+        first = where(phase == 0, lane, first)
+        use_first = (phase == 1) & ~(loss(lane[1]) < loss(first[1]))
+        lane = where(use_first, first, lane)
+        restart = (u0, dyn0, jnp.asarray(False), jnp.asarray(ok_code))
+        y, dyn, term, res = where(phase == 0, restart, lane)
+        pose = where(phase == 0, poses[1], where(use_first, poses[0], pose))
+        return (y, dyn, term, res, pose, steps + (phase > 0), jnp.minimum(phase + 1, 2), first)
+
+    def more(c):
+        _, _, term, res, _, steps, phase, _ = c
+        return (phase < 2) | (~term & (res == ok_code) & (steps < max_steps))
+
+    c0 = (u0, dyn0, jnp.asarray(False), jnp.asarray(ok_code), poses[0], jnp.asarray(0),
+          jnp.asarray(0), (u0, dyn0, jnp.asarray(False), jnp.asarray(ok_code)))
+    y, dyn, term, res, pose, steps, _, _ = jax.lax.while_loop(more, body, c0)
+    res = jnp.where((res == ok_code) & ~term,
+                    optx.RESULTS.nonlinear_max_steps_reached._value, res)
+    prob = with_pose(pose)
+    state = eqx.combine(dyn, static)
+    J_u = _target_jacobian(state.f_info.jac.as_matrix(), prob)
+    return _outputs(spec, prob, y, state.aux, J_u, res, steps)
 
 
 def _solve_batch(spec: _Spec, probs: _Problem, solver_name: str, max_steps: int) -> SolveOutput:

@@ -165,8 +165,9 @@ def test_quick_compile_is_scoped_to_its_block():
         assert _cache._quick == {"one"}
     assert not _cache._quick
     # the quick options are XLA CPU debug options and leave the default ones alone
-    assert set(_cache.QUICK_COMPILE_OPTIONS) == {"xla_cpu_use_fusion_emitters"}
-    assert "xla_cpu_use_fusion_emitters" not in _cache.COMPILER_OPTIONS
+    assert set(_cache.QUICK_COMPILE_OPTIONS) == {"xla_cpu_use_fusion_emitters",
+                                                 "xla_backend_optimization_level"}
+    assert not set(_cache.QUICK_COMPILE_OPTIONS) & set(_cache.COMPILER_OPTIONS)
 
 
 def test_a_shipped_export_is_used_instead_of_tracing(tmp_path):
