@@ -9,11 +9,11 @@ import pytest
 
 import jtongue
 from jtongue.animation import animate
-from jtongue.coarticulation import coarticulate
+from jtongue.coarticulation import SpeakerTargets, coarticulate
 from jtongue.model import FIELDS, ShapeParams
 from jtongue.speech import Timeline
 from jtongue.tessellate import carry_template, template_mesh, tessellate
-from jtongue.tessellate._carry import MIN_ANGLE_DEG, TOLERANCE_MM, exact_distance
+from jtongue.tessellate._carry import _MIN_ROUNDS, MIN_ANGLE_DEG, TOLERANCE_MM, exact_distance
 
 #: A coarse template keeps the compile and the template quick; the checks do not depend on it.
 SPACING = 4.0
@@ -113,6 +113,37 @@ def test_a_topology_change_falls_back_and_is_listed(template, rest, caplog):
         assert mesh.info["fixed_topology"] is False
         assert mesh.info["fallback_reason"] == out.fallback_reasons[k]
     assert "falls back to marching cubes" in caplog.text
+
+
+@pytest.fixture(scope="module")
+def velar(rest):
+    """A velar closure and back: from the rest shape to the speaker's /k/ target (the root
+    rises by centimetres, the dorsum to the palate) in ten frames, held, then back to the
+    rest shape in one frame (frame 20), as an utterance's closing pause does."""
+    k = np.asarray(SpeakerTargets().target("K"), np.float64)
+    u = np.clip((np.arange(N_FRAMES) - 3) / 10.0, 0.0, 1.0)[:, None]
+    rows = rest + u * (k - rest)
+    rows[20:] = rest
+    return rows
+
+
+def test_a_velar_closure_and_a_jump_back_are_carried(template, velar):
+    """The stretch of the closure is relaxed by more rounds, and the frame that jumps back
+    (whose carry from the stretched previous frame folds) is carried again from the
+    template: every frame keeps the template's topology."""
+    out = carry_template(template, velar)
+    assert out.fallback_frames == ()
+    assert out.max_residual_mm.max() <= TOLERANCE_MM
+    assert out.min_angle_deg.min() >= MIN_ANGLE_DEG
+    assert not out.flipped_faces.any() and not out.crossings.any()
+    assert out.info["recovered_frames"] == [20]
+    rounds = out.info["relax_rounds"]
+    assert rounds.min() == _MIN_ROUNDS and rounds[5:15].max() > _MIN_ROUNDS
+    # back on the rest shape, the template's own triangles again (no stretch left over)
+    assert out.min_angle_deg[20:].min() >= template.info["min_angle_deg"] - 3.0
+    for k in (12, 20):
+        d = exact_distance(ShapeParams.from_vector(velar[k]), out.vertices[k])
+        assert d.max() <= TOLERANCE_MM
 
 
 def test_bad_input(template):

@@ -8,13 +8,22 @@ starts from the previous frame's vertices (the skeleton moves little in one fram
 fixed program, jitted and scanned over the frames in one compiled call:
 
 1. ``_NEWTON_BEFORE`` Newton projections along the field gradient onto ``f = V0``;
-2. ``_RELAX_ROUNDS`` rounds of tangential relaxation (each vertex moves ``_RELAX_STEP`` of the
-   way to the centroid of its neighbours, in the tangent plane of the surface) followed by a
-   Newton projection, which keeps the triangles near equilateral as the surface stretches.
+2. rounds of tangential relaxation (each vertex moves ``_RELAX_STEP`` of the way to the
+   centroid of its neighbours, in the tangent plane of the surface), each followed by a
+   Newton projection, which keep the triangles near equilateral as the surface stretches:
+   at least ``_MIN_ROUNDS``, then on until the smallest angle reaches ``_TARGET_ANGLE_DEG``
+   (at most ``_MAX_ROUNDS``).
 
-Every frame is checked in the same program (see :func:`carry_template` for exactly what), and
-a frame that fails is re-tessellated by marching cubes and listed with its reason; the next
-frame is carried from the last frame that still lay on its surface unfolded.
+Every frame is checked in the same program (see :func:`carry_template` for exactly what).  A
+frame that fails is carried again from the template, along ``_RECOVERY_STEPS`` shapes from
+the template's shape to the frame's, and the better of the two attempts is kept.  Why: the
+umbrella relaxation leaves every affine image of a regular patch as it is, so a stretch or
+shear that a large motion puts into the mesh (the root rising and the underside stretching
+at a velar closure) relaxes only slowly, and the mesh keeps it when the surface moves back:
+the frame that snaps back to the rest shape at an utterance's closing pause, carried from the
+stretched mesh 25 mm away, folds, while the template, which holds no stretch, carries onto it
+at once.  A frame that fails both is re-tessellated by marching cubes and listed with its
+reason; the next frame is carried from the last frame that still lay on its surface unfolded.
 """
 
 from __future__ import annotations
@@ -48,13 +57,23 @@ DEFAULT_TEMPLATE_SPACING_MM = 3.5
 TOLERANCE_MM = 0.05
 #: Smallest corner angle a carried frame may have, degrees.
 MIN_ANGLE_DEG = 15.0
-#: Newton projections before the relaxation, and relaxation rounds (each with one) per frame.
+#: Newton projections before the relaxation.
 _NEWTON_BEFORE = 2
-_RELAX_ROUNDS = 3
+#: Relaxation rounds (each: one relaxation, one Newton projection) per frame: at least
+#: ``_MIN_ROUNDS``, then on until the smallest angle reaches ``_TARGET_ANGLE_DEG``, at most
+#: ``_MAX_ROUNDS``.  A frame that moves little stops after the minimum; a frame whose surface
+#: stretches a lot (the root rising towards a velar closure) needs tens of rounds, because the
+#: umbrella relaxation removes a stretch only slowly (see :func:`_relax`).
+_MIN_ROUNDS = 3
+_MAX_ROUNDS = 40
+_TARGET_ANGLE_DEG = 20.0
 #: Fraction of the way to the neighbours' centroid a vertex moves in one relaxation round.
 _RELAX_STEP = 0.7
 #: Longest Newton step, mm (a vertex far off the surface would overshoot).
 _MAX_STEP_MM = 5.0
+#: A frame that fails a check is carried again from the template (which holds no stretch)
+#: along this many steps of a straight path in shape parameters from the template's shape.
+_RECOVERY_STEPS = 4
 #: Frames of the ramp from the template's shape onto the first frame.
 _SETTLE_FRAMES = 6
 #: Frame batches are padded to a multiple of this (one compile per length class).
@@ -183,33 +202,54 @@ def _newton_step(x, f, g, V0):
 
 
 def _relax(x, g, nbr, w, step):
+    """Each vertex ``step`` of the way to its neighbours' centroid, in the tangent plane.
+
+    This umbrella operator keeps every affine image of a regular patch fixed (each vertex is
+    still its neighbours' centroid), so a region the motion stretches or shears relaxes back
+    only through its boundary, over many rounds; hence the rounds until the angles are good
+    (:func:`_carry_once`) and the carry from the template when a frame fails anyway."""
     c = jnp.sum(w[:, :, None] * x[nbr], axis=1) + (1.0 - jnp.sum(w, axis=1))[:, None] * x
     d = c - x
     n = g * jax.lax.rsqrt(jnp.maximum(jnp.sum(g * g, axis=1, keepdims=True), 1e-30))
     return x + step * (d - jnp.sum(d * n, axis=1, keepdims=True) * n)
 
 
-#: The frame program: the relaxation weight of each Newton projection (0: Newton only).
-_SCHEDULE = np.array([0.0] * _NEWTON_BEFORE + [_RELAX_STEP] * _RELAX_ROUNDS, np.float32)
+def _min_angle(x, faces):
+    """Smallest corner angle of the faces, degrees."""
+    t = x[faces]                                     # (F, 3, 3)
+    e = jnp.roll(t, -1, axis=1) - t                  # edge i: corner i -> i+1
+    L = jnp.sqrt(jnp.sum(e * e, axis=2))             # (F, 3)
+    # corner i lies between edge i and the reversed edge i-1
+    cosang = -jnp.sum(e * jnp.roll(e, 1, axis=1), axis=2) / jnp.maximum(
+        L * jnp.roll(L, 1, axis=1), 1e-30)
+    return jnp.degrees(jnp.arccos(jnp.clip(jnp.max(cosang), -1.0, 1.0)))
 
 
-def _carry_once(x, P, rho, V0, nbr, w):
-    """The frame program from the previous frame's vertices ``x``: the schedule of relaxed
-    Newton steps, then one more evaluation at the result.  Returns the vertices, and the field
-    and its gradient there (for the checks)."""
-    # One loop body holds the field once (unrolled, the program takes minutes to compile);
-    # the last round evaluates the field at the result and discards its step.
-    schedule = jnp.asarray(np.append(_SCHEDULE, 0.0).astype(np.float32))
+def _carry_once(x, P, rho, V0, nbr, w, faces):
+    """The frame program from vertices ``x``: ``_NEWTON_BEFORE`` Newton steps, then rounds of
+    relaxation and Newton until the angles are good (:data:`_MIN_ROUNDS`,
+    :data:`_TARGET_ANGLE_DEG`, :data:`_MAX_ROUNDS`), then one more evaluation at the result.
+    Returns the vertices, the field and its gradient there (for the checks), and the number
+    of relaxation rounds."""
+    # One loop body holds the field once (each copy of the field costs compile time): the
+    # first _NEWTON_BEFORE rounds relax by 0, and the gradient at the previous point serves
+    # the relaxation's tangent plane (one field evaluation a round).
+    def more(state):
+        i, _x, _g, ang = state
+        return (i < _NEWTON_BEFORE + _MAX_ROUNDS) & (
+            (i < _NEWTON_BEFORE + _MIN_ROUNDS) | (ang < _TARGET_ANGLE_DEG))
 
-    def body(i, state):
-        x, _, g = state
-        x = _relax(x, g, nbr, w, schedule[i])
+    def round_(state):
+        i, x, g, _ = state
+        x = _relax(x, g, nbr, w, jnp.where(i < _NEWTON_BEFORE, 0.0, _RELAX_STEP))
         f, g = field_and_gradient_from_skeleton(P, rho, x)
-        last = i == len(_SCHEDULE)
-        return jnp.where(last, x, _newton_step(x, f, g, V0)), f, g
-    n = x.shape[0]
-    zero = jnp.zeros((n, 3), x.dtype)
-    return jax.lax.fori_loop(0, len(_SCHEDULE) + 1, body, (x, jnp.zeros(n, x.dtype), zero))
+        x = _newton_step(x, f, g, V0)
+        return i + 1, x, g, _min_angle(x, faces)
+
+    zero = jnp.zeros_like(x)
+    i, x, g, _ = jax.lax.while_loop(more, round_, (0, x, zero, jnp.asarray(0.0, x.dtype)))
+    f, g = field_and_gradient_from_skeleton(P, rho, x)
+    return x, f, g, i - _NEWTON_BEFORE
 
 
 def _orient(a, b, c, d):
@@ -224,25 +264,21 @@ def _segment_hits(p, q, a, b, c):
     return (s1 * s2 < 0) & same
 
 
-def _checks(x, f, g, P, rho, V0, faces, pairs):
+def _checks(x, f, g, P, rho, V0, faces, nbr, pairs):
     """Per-frame measures at vertices ``x`` with field ``f`` and gradient ``g`` there:
     residual (N,), min angle, flipped faces, separation, crossings."""
     gn = jnp.sqrt(jnp.maximum(jnp.sum(g * g, axis=1), 1e-30))
     residual = jnp.abs(f - V0) / gn
     t = x[faces]                                     # (F, 3, 3)
     e = jnp.roll(t, -1, axis=1) - t                  # edge i: corner i -> i+1
-    L = jnp.sqrt(jnp.sum(e * e, axis=2))             # (F, 3)
-    # corner i lies between edge i and the reversed edge i-1
-    cosang = -jnp.sum(e * jnp.roll(e, 1, axis=1), axis=2) / jnp.maximum(
-        L * jnp.roll(L, 1, axis=1), 1e-30)
-    min_angle = jnp.degrees(jnp.arccos(jnp.clip(jnp.max(cosang), -1.0, 1.0)))
+    min_angle = _min_angle(x, faces)
     fn = jnp.cross(e[:, 0], -e[:, 2])
     # the gradient points into the tongue, the outward face normal away from it
     flipped = jnp.sum(jnp.sum(fn * jnp.sum(g[faces], axis=1), axis=1) >= 0.0)
-    # longest edge at each vertex: edge i of a face joins its corners i and i + 1
-    lmax = jnp.zeros(x.shape[0], x.dtype)
-    for i in range(3):
-        lmax = lmax.at[faces[:, i]].max(L[:, i]).at[faces[:, (i + 1) % 3]].max(L[:, i])
+    # longest edge at each vertex, over its neighbours (the padding is the vertex itself, at
+    # distance 0): one gather instead of six scatter-max passes over the faces
+    e_n = x[nbr] - x[:, None]
+    lmax = jnp.sqrt(jnp.max(jnp.sum(e_n * e_n, axis=2), axis=1))
     # approach: the field _PROBE edges out along the normal; at or above V0 the ray has
     # entered another part of the tongue (two parts of the surface coming together)
     nrm = -g / gn[:, None]
@@ -260,23 +296,72 @@ def _checks(x, f, g, P, rho, V0, faces, pairs):
 
 
 @jax.jit
-def _carry_scan(x0, Ps, rhos, V0s, force, nbr, w, faces, pairs):
+def _carry_scan(x0, Ps, rhos, V0s, force, ramp_P, ramp_rho, ramp_V0, x_template, nbr, w,
+                faces, pairs, n_live):
     """All frames in one program: carry, check, and carry on from the last frame that lies on
     its surface unfolded (or was forced: the ramp from the template onto the first frame).
-    Frame ``k`` tests the face pairs of share ``k % len(pairs)`` for crossings."""
-    def step(x_good, inp):
-        k, P, rho, V0, forced = inp
-        x, f, g = _carry_once(x_good, P, rho, V0, nbr, w)
-        res, g, ang, flip, sep, hits = _checks(x, f, g, P, rho, V0, faces,
-                                               pairs[k % pairs.shape[0]])
+
+    A frame that fails a check when carried from the previous frame is carried again from
+    ``x_template`` along its ramp ``ramp_*[k]`` (``_RECOVERY_STEPS - 1`` shapes from the
+    template's shape towards the frame's, then the frame's); the better of the two is kept
+    (passing all checks, else on its surface unfolded, else the larger smallest angle).
+    Frame ``k`` tests the face pairs of share ``k % len(pairs)`` for crossings; frames from
+    ``n_live`` on (the padding of the last block) are skipped."""
+    def frame(x_good, inp):
+        k, P, rho, V0, forced, rP, rrho, rV0 = inp
+        share = pairs[k % pairs.shape[0]]
+        # the attempts' shapes: 0 the frame (from the previous frame), 1 .. R - 1 the ramp
+        # (1 from the template), R the frame again; one loop body holds the carry once
+        tP = jnp.concatenate([P[None], rP, P[None]])
+        trho = jnp.concatenate([rho[None], rrho, rho[None]])
+        tV0 = jnp.concatenate([V0[None], rV0, V0[None]])
+
+        def carry_and_check(j, x):
+            x, f, g, rounds = _carry_once(x, tP[j], trho[j], tV0[j], nbr, w, faces)
+            res, g, ang, flip, sep, hits = _checks(x, f, g, tP[j], trho[j], tV0[j], faces, nbr,
+                                                   share)
+            return x, g, jnp.max(res), ang, flip, sep, hits, rounds
+
+        def grade(out):
+            on_surface = (out[2] <= TOLERANCE_MM) & (out[4] == 0) & (out[6] == 0)
+            return on_surface, on_surface & (out[3] >= MIN_ANGLE_DEG)
+
+        def more(state):
+            j, _, first, _ = state
+            return (j <= _RECOVERY_STEPS) & ((j != 1) | ~(grade(first)[1] | forced))
+
+        def attempt(state):
+            j, x, first, _ = state
+            start = jnp.where(j == 0, x_good, jnp.where(j == 1, x_template, x))
+            out = carry_and_check(j, start)
+            first = jax.tree_util.tree_map(lambda a, b: jnp.where(j == 0, a, b), out, first)
+            return j + 1, out[0], first, out
+
+        blank = (x_good, jnp.zeros_like(x_good), jnp.asarray(0.0, x_good.dtype),
+                 jnp.asarray(0.0, x_good.dtype), jnp.asarray(0), jnp.asarray(0.0, x_good.dtype),
+                 jnp.asarray(0), jnp.asarray(0))
+        j, _, first, last = jax.lax.while_loop(more, attempt, (0, x_good, blank, blank))
+        recovered = j > 1
+        on1, good1 = grade(first)
+        on2, good2 = grade(last)
+        better = recovered & ((good2 & ~good1) | (on2 & ~on1) | (
+            (good2 == good1) & (on2 == on1) & (last[3] > first[3])))
+        x, g, res, ang, flip, sep, hits, rounds = jax.tree_util.tree_map(
+            lambda a, b: jnp.where(better, a, b), last, first)
+        on_surface = grade((x, g, res, ang, flip, sep, hits))[0]
+        nrm = -g * jax.lax.rsqrt(jnp.maximum(jnp.sum(g * g, axis=1, keepdims=True), 1e-30))
         # a frame that is only badly shaped still lies on its surface and is carried on (the
         # next frames relax it); one off its surface or folded is not
-        on_surface = (jnp.max(res) <= TOLERANCE_MM) & (flip == 0) & (hits == 0)
-        nrm = -g * jax.lax.rsqrt(jnp.maximum(jnp.sum(g * g, axis=1, keepdims=True), 1e-30))
         return (jnp.where(on_surface | forced, x, x_good),
-                (x, nrm, jnp.max(res), ang, flip, sep, hits))
+                (x, nrm, res, ang, flip, sep, hits, rounds, better))
+
+    def step(x_good, inp):
+        def skip(x_good, inp):
+            shapes = jax.eval_shape(frame, x_good, inp)[1]
+            return x_good, jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
+        return jax.lax.cond(inp[0] < n_live, frame, skip, x_good, inp)
     ks = jnp.arange(Ps.shape[0])
-    _, out = jax.lax.scan(step, x0, (ks, Ps, rhos, V0s, force))
+    _, out = jax.lax.scan(step, x0, (ks, Ps, rhos, V0s, force, ramp_P, ramp_rho, ramp_V0))
     return out
 
 
@@ -312,8 +397,10 @@ class CarriedMeshes:
         The frames' shape parameters.
     info : dict
         ``rings``, ``near_pairs`` (face pairs tested for crossings), ``pair_shares`` (frames
-        over which every near pair is tested once), ``template`` (the template's info),
-        ``fallback_spacing_mm``, ``seconds``.
+        over which every near pair is tested once), ``relax_rounds`` ((T,) relaxation rounds
+        of the attempt kept), ``recovered_frames`` (frames carried from the template after
+        their carry from the previous frame failed a check), ``template`` (the template's
+        info), ``fallback_spacing_mm``, ``seconds``.
     """
 
     vertices: np.ndarray
@@ -430,9 +517,13 @@ def carry_template(template: Mesh, params_sequence: Any, *,
       ``info["pair_shares"]`` frames.  Faces sharing a vertex are covered by the flip and
       angle tests only, far-apart faces by the approach test only.
 
-    A failing frame is listed in ``fallback_frames`` with its reason (logged as a warning)
-    and its mesh is made by marching cubes; the next frame is carried from it when it still
-    lies on its surface unfolded (only badly shaped), else from the last frame that did.
+    A frame that fails (the approach test aside) is carried again from the template along
+    ``_RECOVERY_STEPS`` shapes from the template's shape to the frame's, and the better
+    attempt is kept (``info["recovered_frames"]``: the frames where that is the second).  A
+    frame that still fails is listed in ``fallback_frames`` with its reason (logged as a
+    warning) and its mesh is made by marching cubes; the next frame is carried from it when
+    it still lies on its surface unfolded (only badly shaped), else from the last frame that
+    did.
     """
     import time
 
@@ -457,16 +548,23 @@ def carry_template(template: Mesh, params_sequence: Any, *,
     padded = np.concatenate([seq, np.repeat(seq[-1:], -(-n // _FRAME_BLOCK) * _FRAME_BLOCK - n,
                                             axis=0)])
     force = np.arange(len(padded)) < _SETTLE_FRAMES
-    sk = np.asarray(skeleton(ShapeParams.from_vector(jnp.asarray(padded))), np.float32)
-    rho = padded[:, FIELDS.index("rho")].astype(np.float32)
-    V0 = padded[:, FIELDS.index("V0")].astype(np.float32)
+    # every frame's recovery path: the shapes 1/R .. (R-1)/R of the way from the template's
+    # shape to the frame's (R = _RECOVERY_STEPS; the frame itself is the last step)
+    u = np.arange(1, _RECOVERY_STEPS)[None, :, None] / _RECOVERY_STEPS
+    ramps = start + u * (padded[:, None] - start)                 # (n, R - 1, 23)
+    sk, rsk = (np.asarray(skeleton(ShapeParams.from_vector(jnp.asarray(a))), np.float32)
+               for a in (padded, ramps.reshape(-1, len(FIELDS))))
+    rsk = rsk.reshape(*ramps.shape[:2], *rsk.shape[1:])
+    irho, iv0 = FIELDS.index("rho"), FIELDS.index("V0")
     f32 = np.float32
-    out = _carry_scan(jnp.asarray(template.vertices, f32), jnp.asarray(sk), jnp.asarray(rho),
-                      jnp.asarray(V0), jnp.asarray(force), jnp.asarray(topo.neighbours),
-                      jnp.asarray(topo.weights, f32), jnp.asarray(topo.faces),
-                      jnp.asarray(topo.near_pairs))
-    X, Nrm, res, ang, flip, sep, hits = (np.asarray(a)[_SETTLE_FRAMES:_SETTLE_FRAMES + T]
-                                         for a in out)
+    out = _carry_scan(jnp.asarray(template.vertices, f32), jnp.asarray(sk),
+                      jnp.asarray(padded[:, irho], f32), jnp.asarray(padded[:, iv0], f32),
+                      jnp.asarray(force), jnp.asarray(rsk), jnp.asarray(ramps[..., irho], f32),
+                      jnp.asarray(ramps[..., iv0], f32), jnp.asarray(template.vertices, f32),
+                      jnp.asarray(topo.neighbours), jnp.asarray(topo.weights, f32),
+                      jnp.asarray(topo.faces), jnp.asarray(topo.near_pairs), n)
+    X, Nrm, res, ang, flip, sep, hits, rounds, recovered = (
+        np.asarray(a)[_SETTLE_FRAMES:_SETTLE_FRAMES + T] for a in out)
     fallback: dict[int, str] = {}
     meshes: dict[int, Mesh] = {}
     for k in range(T):
@@ -485,7 +583,8 @@ def carry_template(template: Mesh, params_sequence: Any, *,
         crossings=hits.astype(np.int64), separation=sep.astype(np.float64), params=rows,
         info={"rings": topo.rings, "near_pairs": topo.n_pairs,
               "pair_shares": int(topo.near_pairs.shape[0]),
-
+              "relax_rounds": rounds.astype(np.int64),
+              "recovered_frames": [int(k) for k in np.flatnonzero(recovered)],
               "template": {k: v for k, v in template.info.items() if k != "params"},
               "fallback_spacing_mm": spacing, "seconds": time.perf_counter() - t0},
         _fallback_meshes=meshes)
