@@ -14,13 +14,23 @@ process pool of ``fitting._workers``) on the same frames, reading and writing in
   transfers, reading and writing leave;
 * peak memory: the client's peak RSS, and the largest worker RSS seen (sampled every 0.2 s).
 
-Run ``python benchmarks/bench_corpus.py [--frames N] [--workers N] [--repeat K]``; for the
-flat-memory check run it with ``--frames 100000 --repeat 0`` (the command only).
+``--memory 1000,10000,30000``: the flat-memory check instead.  For each corpus size, the
+command ``jtongue corpus fit`` runs (real fits, nothing left out) while a thread samples with
+psutil, every 0.2 s, the RSS of the client (the command's process) and of each of its
+descendants (the LocalCluster's worker processes), and counts the partitions written so far.
+Per size: the client's and the largest worker's peak RSS, the client's peak over the first
+and the second half of the frames (a client that held every frame would grow between the
+halves, and from size to size), and ``peak_in_flight`` / ``peak_frames_held`` of the
+summary (chunks and frames the client held at once).
+
+Run ``python benchmarks/bench_corpus.py [--frames N] [--workers N] [--repeat K]`` or
+``python benchmarks/bench_corpus.py --memory 1000,10000 [--workers N]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import resource
 import shutil
@@ -94,6 +104,103 @@ class RssSampler:
         self._t.join()
 
 
+class TreeSampler:
+    """RSS of one process (the client) and of each of its descendants (the workers), and the
+    partitions written to ``out``, sampled every ``period`` s in a thread."""
+
+    def __init__(self, pid: int, out: Path, period: float = 0.2):
+        import psutil
+
+        self.proc = psutil.Process(pid)
+        self.out, self.period = out, period
+        self.samples: list[tuple[float, int, int, int]] = []  # (t, parts, client, max worker)
+        self.peak_worker: dict[int, int] = {}
+        self._stop = threading.Event()
+        self._t = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self):
+        import psutil
+
+        t0 = time.perf_counter()
+        while not self._stop.is_set():
+            try:
+                client = self.proc.memory_info().rss
+                workers = 0
+                for c in self.proc.children(recursive=True):
+                    try:
+                        rss = c.memory_info().rss
+                    except psutil.Error:
+                        continue
+                    self.peak_worker[c.pid] = max(self.peak_worker.get(c.pid, 0), rss)
+                    workers = max(workers, rss)
+                parts = len(list(self.out.glob("part-*.parquet"))) if self.out.exists() else 0
+                self.samples.append((time.perf_counter() - t0, parts, client, workers))
+            except psutil.Error:
+                pass  # the command has ended
+            self._stop.wait(self.period)
+
+    def __enter__(self):
+        self._t.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._t.join()
+
+    def halves(self, parts: int) -> tuple[int, int]:
+        """The client's peak RSS while the first half of the partitions was written, and
+        while the second half was."""
+        first = [c for _, p, c, _ in self.samples if 0 < p <= parts // 2]
+        second = [c for _, p, c, _ in self.samples if p > parts // 2]
+        return max(first, default=0), max(second, default=0)
+
+
+def memory_run(sizes: list[int], workers: int) -> None:
+    """The flat-memory check (see the module docstring)."""
+    rows = []
+    for n in sizes:
+        tmp = Path(tempfile.mkdtemp(prefix="bench_corpus_mem"))
+        try:
+            folder = tmp / "corpus"
+            folder.mkdir()
+            make_corpus(folder, n)
+            out = tmp / "out.parquet"
+            # the summary's counters, printed by the command's own process
+            code = ("import json, sys; import fitting; "
+                    "s = fitting.fit_corpus(sys.argv[1], sys.argv[2], workers=int(sys.argv[3]));"
+                    " print(json.dumps({'fitted': s.fitted, 'seconds': s.seconds, "
+                    "'in_flight': s.peak_in_flight, 'held': s.peak_frames_held, "
+                    "'failures': len(s.failures)}))")
+            env = dict(os.environ, PYTHONPATH=str(ROOT))
+            t0 = time.perf_counter()
+            proc = subprocess.Popen([sys.executable, "-c", code, str(folder), str(out),
+                                     str(workers)], env=env, stdout=subprocess.PIPE,
+                                    stderr=subprocess.PIPE, text=True)
+            with TreeSampler(proc.pid, out) as rss:
+                stdout, stderr = proc.communicate()
+            wall = time.perf_counter() - t0
+            if proc.returncode != 0:
+                raise SystemExit(f"fit_corpus failed:\n{stderr}")
+            summary = json.loads(stdout.strip().splitlines()[-1])
+            if summary["fitted"] != n or summary["failures"]:
+                raise SystemExit(f"fit_corpus fitted {summary['fitted']} of {n} frames")
+            parts = len(list(out.glob("part-*.parquet")))
+            client = max(c for _, _, c, _ in rss.samples)
+            first, second = rss.halves(parts)
+            worker = max(rss.peak_worker.values(), default=0)
+            mib = 2.0 ** 20
+            rows.append((n, f"{wall:.0f}", f"{n / summary['seconds']:.0f}",
+                         f"{client / mib:.0f}", f"{first / mib:.0f} / {second / mib:.0f}",
+                         f"{worker / mib:.0f}", len(rss.peak_worker),
+                         f"{summary['in_flight']} chunks, {summary['held']} frames"))
+            print(f"{n} frames done in {wall:.0f} s", file=sys.stderr, flush=True)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    print(table(rows, ("frames", "wall s", "frames/s", "client peak MiB",
+                       "client peak 1st / 2nd half MiB", "largest worker peak MiB",
+                       "processes below client", "client held at most")))
+
+
 def pool_run(files: list[Path], out: Path, workers: int) -> float:
     """``fit_contours(workers=N)`` over the corpus, reading and writing included: frames/s."""
     import pandas as pd
@@ -123,8 +230,13 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=2048)
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--repeat", type=int, default=2, help="alternating engine pairs")
+    ap.add_argument("--memory", metavar="N,N,...",
+                    help="the flat-memory check at these corpus sizes instead")
     args = ap.parse_args()
     n, w = args.frames, args.workers
+    if args.memory:
+        memory_run([int(v) for v in args.memory.split(",")], w)
+        return
     tmp = Path(tempfile.mkdtemp(prefix="bench_corpus"))
     try:
         folder = tmp / "corpus"

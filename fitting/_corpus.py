@@ -7,17 +7,33 @@ every chunk's table as one partition file.  So the workers need the project inst
 shared file system, and the client holds at most a few chunks in flight per worker, never the
 corpus.
 
+Memory: the client holds one input file's frames (the one being cut into chunks) and the chunks
+in flight, at most :data:`IN_FLIGHT` per worker thread; it reads the next file only when a
+chunk of it can be sent (``CorpusSummary.peak_in_flight`` and ``peak_frames_held`` say how
+many were held at most).  So the client's memory grows with the largest input file, not with
+the corpus.
+
 Output layout (a directory, readable with ``pandas.read_parquet(out)`` or ``pyarrow.dataset``
 at any time, also while a run is going on or after it was interrupted):
 
-* ``part-<id>-<start>-<stop>.parquet``: the rows of frames ``start..stop-1`` (in file order)
-  of one input.  ``<id>`` is a digest of the input's absolute path and contents, so a
-  partition's name says exactly which frames it holds.  Each is written to a hidden temporary
-  file and renamed into place (:func:`os.replace`), so a partition is there whole or not at
-  all; a rerun fits only the partitions not yet there, and a task that Dask retries (its
-  worker was lost) replaces nothing with anything else, so no row is ever written twice.
-* ``_corpus.json``: the chunk size and fit options of the dataset; a rerun with other options
-  is refused (its rows would not belong to the same fit).
+* ``part-<path>-<content>-<start>-<stop>.parquet``: the rows of frames ``start..stop-1`` (in
+  file order) of one input.  ``<path>`` is a digest of the input's absolute path, ``<content>``
+  one of its path and contents, so a partition's name says exactly which frames of which
+  version of which file it holds.  Each is written to a hidden temporary file and renamed into
+  place (:func:`os.replace`), so a partition is there whole or not at all; a rerun fits only
+  the partitions not yet there, and a task that Dask retries (its worker was lost) replaces
+  nothing with anything else, so no row is ever written twice.
+* An input whose contents changed (the same path, another ``<content>``) supersedes its old
+  partitions: when its turn comes in a rerun, before any new partition of it is written, the
+  old ones are removed (a warning on the ``fitting.corpus`` logger names the input and the
+  frames).  So the dataset never holds two versions of a frame, also while the run goes on;
+  a run stopped in between leaves the input's new frames partly fitted, and the rerun fits
+  the rest.  Partitions of files that are not among the run's inputs, and of an input that
+  can no longer be read (a failure), are left as they are.
+* ``_corpus.json``: the format version, the chunk size, the fit options and the reading
+  options (those that differ from the readers' defaults) of the dataset; a rerun with other
+  options is refused (its rows would not belong to the same fit), and so is a dataset of
+  another version.
 * ``_failures.parquet``: the inputs that could not be read (and any chunk whose task failed)
   in the last run, one row each: ``source``, ``frames``, ``error``.
 
@@ -33,6 +49,7 @@ import json
 import logging
 import math
 import os
+import re
 import signal
 import sys
 import threading
@@ -49,6 +66,8 @@ import numpy as np
 from jtongue import InputError
 from jtongue._config import float64
 
+log = logging.getLogger("fitting.corpus")
+
 # the one cluster helper, shared with ``fit_contours(..., workers=N)``
 
 #: Frames per task: about a second of one worker's fitting (200-300 frames/s per core), so
@@ -57,8 +76,13 @@ from jtongue._config import float64
 CHUNK = 256
 #: Tasks in flight per worker thread: one running, one queued behind it, one being sent.
 IN_FLIGHT = 3
+#: Events kept by Dask's low-level logs on the embedded cluster (default 1000); see
+#: :func:`local_cluster`.
+LOG_LENGTH = 50
 FORMAT = "jtongue.corpus"
-VERSION = 1
+#: 2: partition names carry the input's path digest (version 1's did not, so a changed input
+#: could not be told from another file).
+VERSION = 2
 MANIFEST = "_corpus.json"
 FAILURES = "_failures.parquet"
 #: What a directory given as input contributes: the files the readers can take.
@@ -95,6 +119,16 @@ class CorpusSummary:
         Worker threads of the cluster.
     dashboard : str or None
         Address of the Dask dashboard, when one runs.
+    superseded : int
+        Frames of earlier versions of changed inputs whose partitions this run removed.
+    changed : list of str
+        The inputs whose contents changed since their partitions were written.
+    peak_in_flight : int
+        The most chunks the client had sent and not yet written at once (at most
+        :data:`IN_FLIGHT` per worker thread).
+    peak_frames_held : int
+        The most frames the client held at once: those of the input being cut into chunks and
+        of the chunks in flight.
     """
 
     out: Path
@@ -108,6 +142,10 @@ class CorpusSummary:
     fit_seconds: float = 0.0
     workers: int = 0
     dashboard: str | None = None
+    superseded: int = 0
+    changed: list[str] = field(default_factory=list)
+    peak_in_flight: int = 0
+    peak_frames_held: int = 0
 
     @property
     def frames_per_second(self) -> float:
@@ -128,6 +166,9 @@ class CorpusSummary:
                  f"({self.frames_per_second:.3g} frames/s on {self.workers} workers), "
                  f"{self.skipped} already in {self.out}, {self.frames} in {self.sources} "
                  f"inputs"]
+        if self.changed:
+            lines.append(f"{len(self.changed)} inputs changed since they were fitted: "
+                         f"{self.superseded} frames of their old versions removed")
         if self.not_converged:
             lines.append(f"{self.not_converged} frames did not converge (converged=False)")
         for source, frames, error in self.failures:
@@ -170,22 +211,39 @@ def _expand(inputs) -> list[Path]:
     return unique
 
 
-def _read_source(path: Path) -> Iterator[tuple[str, float | None, np.ndarray]]:
-    """The frames of one input file as ``(frame key, time or None, (N, 2) points)``, in file
-    order.  The one place that reads inputs: the lab-format readers when they are installed,
-    else :func:`fitting.io.read_contour` (CSV with an optional frame column, images)."""
-    try:
-        from .readers import read_contours  # type: ignore[import-not-found]
-    except ImportError:
-        read_contours = None
-    if read_contours is not None:
-        frames = read_contours(path)
-    else:
-        from .io import read_contour
+def _read_source(path: Path, read: dict | None = None
+                 ) -> Iterator[tuple[str, float | None, np.ndarray]]:
+    """The frames of one input file as ``(frame key, time s or None, (N, 2) points)``, in
+    file order: :func:`fitting.readers.read_frames` with the reading options ``read``, the one
+    place that reads inputs."""
+    from .readers import read_frames
 
-        frames = read_contour(path)
-    for key, points in frames.items():
-        yield ("0" if key is None else str(key)), None, np.asarray(points, dtype=float)
+    yield from read_frames(path, **(read or {}))
+
+
+def _read_options(format: str, units: str | None, mm_per_px, origin_px, fps) -> dict:
+    """The reading options that differ from the readers' defaults, checked, as JSON values
+    (what the manifest keeps: they change the rows)."""
+    from jtongue._errors import check_positive
+
+    from .readers._api import _pair
+    from .readers._common import UNITS
+    from .readers._detect import check_format
+
+    read: dict[str, Any] = {}
+    if check_format(format) != "auto":
+        read["format"] = format
+    if units is not None:
+        if units not in UNITS:
+            raise InputError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
+        read["units"] = units
+    if mm_per_px is not None:
+        read["mm_per_px"] = check_positive("mm_per_px", mm_per_px)
+    if origin_px is not None:
+        read["origin_px"] = list(_pair(origin_px, "origin_px"))
+    if fps is not None:
+        read["fps"] = check_positive("fps", fps)
+    return read
 
 
 def _digest(path: Path) -> str:
@@ -197,8 +255,52 @@ def _digest(path: Path) -> str:
     return h.hexdigest()[:16]
 
 
-def _part_name(digest: str, start: int, stop: int) -> str:
-    return f"part-{digest}-{start:09d}-{stop:09d}.parquet"
+def _path_id(path: Path) -> str:
+    """Digest of a file's absolute path: what its partitions of every version share."""
+    return hashlib.sha256(os.path.abspath(path).encode()).hexdigest()[:12]
+
+
+def _part_name(path_id: str, digest: str, start: int, stop: int) -> str:
+    return f"part-{path_id}-{digest}-{start:09d}-{stop:09d}.parquet"
+
+
+_PART = re.compile(r"^part-([0-9a-f]{12})-([0-9a-f]{16})-(\d{9})-(\d{9})\.parquet$")
+
+
+def _by_path(names) -> dict[str, dict[str, list[str]]]:
+    """The partition names by path id, then content digest."""
+    out: dict[str, dict[str, list[str]]] = {}
+    for name in names:
+        m = _PART.match(name)
+        if m:
+            out.setdefault(m.group(1), {}).setdefault(m.group(2), []).append(name)
+    return out
+
+
+def _supersede(out: Path, path: Path, path_id: str, digest: str, index: dict, done: set,
+               summary: CorpusSummary) -> None:
+    """Remove the partitions of earlier versions of ``path`` (before any of the current
+    version is written, so the dataset never holds two versions of a frame)."""
+    old = {d: names for d, names in index.get(path_id, {}).items() if d != digest}
+    if not old:
+        return
+    frames = 0
+    for names in old.values():
+        for name in names:
+            m = _PART.match(name)
+            assert m is not None
+            frames += int(m.group(4)) - int(m.group(3))
+            try:
+                (out / name).unlink()
+            except FileNotFoundError:
+                pass
+            done.discard(name)
+        names.clear()
+    index[path_id] = {d: n for d, n in index[path_id].items() if n}
+    summary.superseded += frames
+    summary.changed.append(str(path))
+    log.warning("%s changed since it was fitted: removed the %d frames of its old version "
+                "from %s; fitting the new one", path, frames, out)
 
 
 # ----------------------------------------------------------------------------- workers
@@ -323,8 +425,13 @@ def _manifest(out: Path, chunk: int | None, options: dict) -> int:
         try:
             doc = json.loads(path.read_text())
             old_chunk, old_options = int(doc["chunk"]), doc["options"]
+            version = int(doc.get("version", 1))
         except (OSError, ValueError, KeyError, TypeError) as e:
             raise InputError(f"{path}: not a corpus manifest ({e})") from e
+        if version != VERSION:
+            raise InputError(f"{out} is a corpus dataset of format version {version}, not "
+                             f"{VERSION} (partition names without the input's path digest, "
+                             "so changed inputs could not be told); write to another --out")
         if old_options != options:
             changed = sorted(k for k in set(options) | set(old_options)
                              if options.get(k) != old_options.get(k))
@@ -377,15 +484,25 @@ def local_cluster(workers: int | None = None):
     """A ``distributed.LocalCluster`` of ``workers`` processes (default one per core), one
     thread and one XLA thread each, on the CPU: the embedded cluster of
     :func:`fitting.fit_corpus`.  The caller closes it."""
+    import dask
     from distributed import LocalCluster
 
     n = workers if workers is not None else (os.cpu_count() or 1)
-    # a free port for the scheduler's web server (the dashboard, when bokeh is installed):
-    # another cluster on this machine may hold the default one
-    return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                        dashboard_address=":0", silence_logs=logging.ERROR,
-                        # one XLA thread per worker: the other cores are the others'
-                        env={"NPROC": "1", "JAX_PLATFORMS": "cpu"})
+    # Dask's low-level logs keep the last 1000 events of every worker, and a task's event
+    # holds its arguments: up to some 300 chunks of contours per worker, memory that grew
+    # with the corpus for its first 10^5 frames.  A short log keeps the workers (and the
+    # scheduler, in this process) flat.  The scheduler is made inside this block; every
+    # nanny (also one that replaces a lost worker later) hands its ``config`` to its worker.
+    short = {"distributed": {"admin": {"low-level-log-length": LOG_LENGTH}}}
+    with dask.config.set({"distributed.admin.low-level-log-length": LOG_LENGTH}):
+        # a free port for the scheduler's web server (the dashboard, when bokeh is
+        # installed): another cluster on this machine may hold the default one
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                            dashboard_address=":0", silence_logs=logging.ERROR,
+                            # one XLA thread per worker: the other cores are the others'
+                            env={"NPROC": "1", "JAX_PLATFORMS": "cpu"},
+                            # a nanny's config replaces the worker's whole tree: give all
+                            config=dask.config.merge(dask.config.config, short))
 
 
 def _configure_worker() -> None:
@@ -395,50 +512,60 @@ def _configure_worker() -> None:
     jtongue.configure()
 
 
-def _chunks(sources: list[Path], chunk: int, done: set[str], summary: CorpusSummary,
-            failures: list) -> Iterator[tuple[str, str, list, list, int, list]]:
+def _chunks(sources: list[Path], chunk: int, out: Path, done: set[str], summary: CorpusSummary,
+            failures: list, read: dict, held: list[int]
+            ) -> Iterator[tuple[str, str, list, list, int, list]]:
     """The chunks still to fit, one input file in memory at a time:
-    ``(part name, source, keys, times, start, contours)``."""
+    ``(part name, source, keys, times, start, contours)``; ``held[0]`` is set to the frames of
+    the file being cut (0 between files)."""
+    index = _by_path(done)
     for path in sources:
         try:
             digest = _digest(path)
-            frames = list(_read_source(path))
+            frames = list(_read_source(path, read))
             if not frames:
                 raise InputError(f"{path}: no frames")
         except (InputError, OSError, ValueError) as e:
             failures.append((str(path), "", str(e)))
             continue
+        path_id = _path_id(path)
+        _supersede(out, path, path_id, digest, index, done, summary)
         summary.frames += len(frames)
+        held[0] = len(frames)
         for start in range(0, len(frames), chunk):
             part = frames[start:start + chunk]
-            name = _part_name(digest, start, start + len(part))
+            name = _part_name(path_id, digest, start, start + len(part))
             if name in done:
                 summary.skipped += len(part)
                 continue
             keys, times, contours = zip(*part, strict=True)
             yield name, str(path), list(keys), list(times), start, list(contours)
+        held[0] = 0
         del frames
 
 
-def _count_todo(sources: list[Path], chunk: int, done: set[str]) -> int:
+def _count_todo(sources: list[Path], chunk: int, done: set[str], read: dict) -> int:
     """Frames of the readable inputs not yet in the dataset."""
     todo = 0
     for path in sources:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # the fitting pass reads it again, and warns
-                digest, n = _digest(path), sum(1 for _ in _read_source(path))
+                digest, n = _digest(path), sum(1 for _ in _read_source(path, read))
         except (InputError, OSError, ValueError):
             continue
+        path_id = _path_id(path)
         todo += sum(min(chunk, n - a) for a in range(0, n, chunk)
-                    if _part_name(digest, a, min(n, a + chunk)) not in done)
+                    if _part_name(path_id, digest, a, min(n, a + chunk)) not in done)
     return todo
 
 
 def fit_corpus(inputs, out: str | os.PathLike, *, client=None, workers: int | None = None,
                speaker=None, palate=None, free=None, solver: str = "levenberg-marquardt",
                tip: str = "auto", max_steps: int = 256, chunk: int | None = None,
-               progress: bool = False) -> CorpusSummary:
+               format: str = "auto", units: str | None = None, mm_per_px: float | None = None,
+               origin_px=None, fps: float | None = None, progress: bool = False
+               ) -> CorpusSummary:
     """Fit every frame of every input file on a Dask cluster and write one Parquet row each.
 
     Parameters
@@ -465,6 +592,13 @@ def fit_corpus(inputs, out: str | os.PathLike, *, client=None, workers: int | No
     chunk : int, optional
         Frames per task and per partition (default :data:`CHUNK`); fixed for a dataset when it
         is started.
+    format, units, mm_per_px, origin_px
+        How to read the inputs, as :func:`fitting.read_contours` (every input the same way;
+        ``mm_per_px`` for the inputs in pixels: DeepLabCut, EdgeTrak, GetContours without
+        mm columns).  Fixed for a dataset when it is started.
+    fps : float, optional
+        Video frame rate, for the ``time`` of inputs that number their frames without times
+        (DeepLabCut: ``index / fps``); fixed for a dataset when it is started.
     progress : bool
         Show a progress bar (frames done of those to fit, frames per second, time left) and
         the dashboard's address on stderr.
@@ -477,7 +611,9 @@ def fit_corpus(inputs, out: str | os.PathLike, *, client=None, workers: int | No
     Notes
     -----
     Rows: ``source`` (the input path as given), ``frame`` (its key in the file),
-    ``frame_index`` (its place in the file), ``time`` (s; NaN when the input has none),
+    ``frame_index`` (its place in the file), ``time`` (s, as
+    :func:`fitting.readers.read_frames` gives it: GetContours ``TIME``, an AAA time column, our
+    CSV's ``time_s``, a DeepLabCut index with ``fps``; NaN when the input has none),
     two-sided ``rms_mm`` and ``max_mm``, ``converged``, ``message``, ``steps``, ``starts``,
     ``tip_visible``, ``noise_mm``, one column per :class:`~jtongue.ShapeParams` field and
     ``std_<field>`` per free field.  A frame that is not a valid contour has a row with
@@ -487,7 +623,9 @@ def fit_corpus(inputs, out: str | os.PathLike, *, client=None, workers: int | No
     rounding (1e-13 in the parameters).  An input that cannot be read is listed in the
     summary and in ``out/_failures.parquet``; the rest is fitted.  When the client is
     interrupted (``KeyboardInterrupt``) the partitions written so far stay, and a rerun fits
-    the rest.
+    the rest.  An input whose contents changed since its partitions were written supersedes
+    them: they are removed when its turn comes, before its new ones are written (logged on
+    ``fitting.corpus``, counted in ``CorpusSummary.superseded``).
 
     Raises
     ------
@@ -507,6 +645,7 @@ def fit_corpus(inputs, out: str | os.PathLike, *, client=None, workers: int | No
     if workers is not None and (isinstance(workers, bool)
                                 or not isinstance(workers, (int, np.integer)) or workers < 1):
         raise InputError(f"workers must be a positive integer, got {workers!r}")
+    read = _read_options(format, units, mm_per_px, origin_px, fps)
     init, speaker_name = None, None
     if speaker is not None:
         if not isinstance(speaker, Speaker):
@@ -529,8 +668,10 @@ def fit_corpus(inputs, out: str | os.PathLike, *, client=None, workers: int | No
     if not out.parent.is_dir():
         raise InputError(f"cannot write {out}: folder {out.parent} does not exist")
     out.mkdir(exist_ok=True)
-    chunk = _manifest(out, None if chunk is None else int(chunk),
-                      _options_record(options, speaker_name))
+    record = _options_record(options, speaker_name)
+    if read:  # only when given: the manifests of datasets without them stay as they were
+        record["read"] = read
+    chunk = _manifest(out, None if chunk is None else int(chunk), record)
     done = {p.name for p in out.glob("part-*.parquet")}
 
     summary = CorpusSummary(out=out, sources=len(sources))
@@ -564,13 +705,16 @@ def fit_corpus(inputs, out: str | os.PathLike, *, client=None, workers: int | No
                 print(f"Dask dashboard: {link}", file=sys.stderr)
             # the frames still to fit, for the bar's total and time left (reading every
             # input once more, one at a time: seconds against the hours of a corpus fit)
-            bar = tqdm(total=_count_todo(sources, chunk, done), desc="fitting", unit="frame",
-                       file=sys.stderr, smoothing=0.05)
+            bar = tqdm(total=_count_todo(sources, chunk, done, read), desc="fitting",
+                       unit="frame", file=sys.stderr, smoothing=0.05)
         limit = IN_FLIGHT * threads
         running = as_completed()
+        held = [0]  # frames of the input being cut into chunks
+        in_flight = [0]  # frames of the chunks sent and not yet written
 
         def take(fut) -> None:
             _, name, source, keys, times, start = meta.pop(fut.key)
+            in_flight[0] -= len(keys)
             try:
                 cols, seconds = fut.result()
             except Exception as e:  # noqa: BLE001 - a task that failed is reported, the rest goes on
@@ -597,7 +741,7 @@ def fit_corpus(inputs, out: str | os.PathLike, *, client=None, workers: int | No
                 time.sleep(0.02)
 
         for name, source, keys, times, start, contours in _chunks(
-                sources, chunk, done, summary, failures):
+                sources, chunk, out, done, summary, failures, read, held):
             while running.count() >= limit:
                 wait_some()
             if stop.is_set():
@@ -605,6 +749,9 @@ def fit_corpus(inputs, out: str | os.PathLike, *, client=None, workers: int | No
             fut = client.submit(_fit_chunk, contours, options, pure=False)
             meta[fut.key] = (fut, name, source, keys, times, start)
             running.add(fut)
+            in_flight[0] += len(keys)
+            summary.peak_in_flight = max(summary.peak_in_flight, len(meta))
+            summary.peak_frames_held = max(summary.peak_frames_held, held[0] + in_flight[0])
         while running.count():
             wait_some()
     except KeyboardInterrupt:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ._cli import _positive_int
+from ._cli import _positive_int, add_format_arguments
 
 
 def cmd_corpus_fit(args: argparse.Namespace) -> int:
@@ -17,7 +17,8 @@ def cmd_corpus_fit(args: argparse.Namespace) -> int:
                              workers=args.workers, speaker=args.speaker, palate=args.palate,
                              free=args.free, solver=args.solver, tip=args.tip,
                              max_steps=args.max_steps, chunk=args.chunk,
-                             progress=not args.quiet)
+                             format=args.format, units=args.units, mm_per_px=args.mm_per_px,
+                             origin_px=args.origin_px, fps=args.fps, progress=not args.quiet)
     except KeyboardInterrupt:
         print(f"jtongue corpus fit: interrupted; the frames written so far stay in "
               f"{args.out}, run the same command again to fit the rest", file=sys.stderr)
@@ -37,7 +38,8 @@ def register(sub) -> None:
         description="Fit every frame of every input (any contour format the readers take; "
                     "folders and glob patterns) and write one row per frame to a Parquet "
                     "dataset.  Rerunning with the same --out fits only the frames not yet "
-                    "written.  Exit status 1 when an input could not be read (listed, and in "
+                    "written; an input whose contents changed replaces its old rows.  Exit "
+                    "status 1 when an input could not be read (listed, and in "
                     "OUT/_failures.parquet).")
     f.add_argument("inputs", nargs="+", metavar="INPUT",
                    help="contour files, folders (every contour file under them) or quoted "
@@ -65,5 +67,9 @@ def register(sub) -> None:
     f.add_argument("--max-steps", type=_positive_int, default=256, metavar="N")
     f.add_argument("--chunk", type=_positive_int, metavar="N",
                    help="frames per task and partition (default 256; fixed for a dataset)")
+    add_format_arguments(f)
+    f.add_argument("--fps", type=float, metavar="HZ",
+                   help="video frame rate, for the time column of inputs that number their "
+                        "frames without times (DeepLabCut: index / fps)")
     f.add_argument("--quiet", action="store_true", help="no progress bar")
     f.set_defaults(func=cmd_corpus_fit)

@@ -117,7 +117,12 @@ def test_corpus_rows_equal_fitting_each_frame_alone(first, frames):
     assert pd.read_parquet(out / "_failures.parquet").empty
     # the dataset as a whole reads with pandas (the bookkeeping files are not part of it)
     assert len(pd.read_parquet(out)) == 216
-    assert df["time"].isna().all()  # the readers give no times
+    # the times the inputs give: GetContours' TIME (frame / 60 s, 4 decimals), none in our
+    # CSVs written without them
+    gc = df["source"].str.endswith(".txt")
+    np.testing.assert_allclose(df.loc[gc, "time"], (df.loc[gc, "frame"].astype(int) / 60).round(4),
+                               rtol=0, atol=1e-12)
+    assert df.loc[~gc, "time"].isna().all() and gc.sum() == 64 + 40
     free = fitting.DEFAULT_FREE
     assert {f"std_{k}" for k in free} <= set(df.columns)
     for (name, key), row in zip(_key(df), df.itertuples(index=False), strict=True):
@@ -267,3 +272,127 @@ def test_the_command_runs_on_a_scheduler_and_reports_failures(corpus, client, tm
     with pytest.raises(SystemExit):
         main([*argv[:3], "--out", str(out), "--workers", "2", "--scheduler", "x"])
     assert "not allowed with" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def copies(corpus, client, tmp_path_factory):
+    """Four copies of c.csv (48 frames each) fitted in chunks of 16: 12 chunks for a client
+    that may have at most 3 per worker thread (6) in flight."""
+    folder = tmp_path_factory.mktemp("copies")
+    for k in range(4):
+        (folder / f"{k}c.csv").write_bytes((corpus / "c.csv").read_bytes())
+    out = tmp_path_factory.mktemp("copies_out") / "results.parquet"
+    summary = fitting.fit_corpus(folder, out, client=client, chunk=16)
+    return folder, out, summary
+
+
+def test_the_client_holds_a_bounded_number_of_chunks_and_frames(copies):
+    _, out, summary = copies
+    assert summary.fitted == 4 * 48 and summary.failures == []
+    limit = _corpus.IN_FLIGHT * summary.workers
+    # the bound was reached (the client kept the workers fed) and never passed, though all
+    # 12 chunks could have been sent at once
+    assert summary.peak_in_flight == limit == 6
+    # one input being cut into chunks and the chunks in flight: at most 48 + 6 * 16 frames,
+    # fewer than the 192 of the corpus
+    assert 48 < summary.peak_frames_held <= 48 + limit * 16 < 4 * 48
+    assert len(_parts(out)) == 12
+
+
+def test_the_embedded_cluster_keeps_short_logs(client):
+    # Dask's logs hold every task's arguments (the chunk's contours) for their last events:
+    # 1000 by default, a memory that grew with the corpus; the embedded cluster keeps 50
+    def log_lengths(dask_worker):
+        return dask_worker.state.stimulus_log.maxlen, dask_worker.state.log.maxlen
+
+    assert set(client.run(log_lengths).values()) == {(_corpus.LOG_LENGTH,) * 2}
+    assert client.cluster.scheduler.transition_log.maxlen == _corpus.LOG_LENGTH
+
+
+def test_a_changed_input_replaces_its_old_partitions(copies, client, frames, monkeypatch,
+                                                     caplog):
+    folder, out, _ = copies
+    before = _parts(out)
+    path = folder / "0c.csv"
+    # the same path, other contents: 40 frames, now with times
+    new = {str(i): frames["d.txt"][str(i)] for i in range(40)}
+    write_contours_csv(new, path, times={k: int(k) / 100 for k in new})
+    old_id = _corpus._path_id(path)
+    mine = [p for p in before if p.startswith(f"part-{old_id}-")]
+    assert len(mine) == 3
+
+    written = []
+    real = _corpus._write_parquet
+
+    def check(table, where):
+        # every partition written: no partition of the old version is still there
+        assert not [p for p in mine if (out / p).exists()]
+        written.append(where.name)
+        real(table, where)
+
+    monkeypatch.setattr(_corpus, "_write_parquet", check)
+    with caplog.at_level("WARNING", logger="fitting.corpus"):
+        summary = fitting.fit_corpus(folder, out, client=client)
+    assert f"{path} changed since it was fitted" in caplog.text
+    assert (summary.fitted, summary.skipped, summary.superseded) == (40, 3 * 48, 48)
+    assert summary.changed == [str(path)] and "48 frames of their old versions" in summary.text()
+    assert sorted(set(_parts(out)) - set(before)) == sorted(w for w in written
+                                                            if w.startswith("part-"))
+    df = _corpus.read_corpus(out)
+    keys = list(zip(df["source"], df["frame"], strict=True))
+    assert len(keys) == len(set(keys)) == 3 * 48 + 40  # one version of every frame
+    changed = df[df["source"] == str(path)]
+    assert changed["frame"].tolist() == [str(i) for i in range(40)]
+    np.testing.assert_array_equal(changed["time"], np.arange(40) / 100)
+    assert df.loc[df["source"] != str(path), "time"].isna().all()
+    # an input that is not among a run's inputs keeps its partitions
+    again = fitting.fit_corpus(folder / "1c.csv", out, client=client)
+    assert (again.fitted, again.superseded) == (0, 0) and len(_corpus.read_corpus(out)) == len(df)
+
+
+def test_a_dataset_of_the_first_layout_and_other_reading_options_are_refused(corpus, tmp_path):
+    import json
+
+    out = tmp_path / "old.parquet"
+    out.mkdir()
+    (out / "_corpus.json").write_text(json.dumps({"format": "jtongue.corpus", "version": 1,
+                                                  "chunk": 256, "options": {}}))
+    with pytest.raises(ValueError, match="format version 1, not 2.*another --out"):
+        fitting.fit_corpus(corpus, out)
+    with pytest.raises(ValueError, match="fps must be a positive"):
+        fitting.fit_corpus(corpus, tmp_path / "o", fps=0)
+    with pytest.raises(ValueError, match="mm_per_px must be a positive"):
+        fitting.fit_corpus(corpus, tmp_path / "o", mm_per_px=-1)
+    assert not (tmp_path / "o").exists()
+    # reading options differ from the defaults: kept in the manifest (they change the rows)
+    assert _corpus._read_options("auto", None, None, None, None) == {}
+    assert _corpus._read_options("deeplabcut", "px", 0.2, (300, 200), 60) == {
+        "format": "deeplabcut", "units": "px", "mm_per_px": 0.2, "origin_px": [300.0, 200.0],
+        "fps": 60.0}
+
+
+def test_reading_options_reach_the_reader_and_the_command_passes_them(tmp_path, monkeypatch,
+                                                                      capsys):
+    from reader_samples import frames as sample_frames, write_dlc_csv
+
+    from jtongue.cli import main
+
+    truth = sample_frames(3)
+    dlc = write_dlc_csv(tmp_path / "dlc.csv", truth, mm_per_px=0.2, origin_px=(300.0, 200.0))
+    read = _corpus._read_options("auto", None, 0.2, (300, 200), 50)
+    got = list(_corpus._read_source(dlc, read))
+    assert [(k, t) for k, t, _ in got] == [("0", 0.0), ("1", 0.02), ("2", 0.04)]
+    for (_, _, p), want in zip(got, truth.values(), strict=True):
+        np.testing.assert_allclose(p, want, atol=1e-12)
+    seen = {}
+
+    def fake(inputs, out, **kw):
+        seen.update(kw)
+        return _corpus.CorpusSummary(out=out)
+
+    monkeypatch.setattr(_corpus, "fit_corpus", fake)
+    assert main(["corpus", "fit", str(dlc), "--out", str(tmp_path / "o"), "--mm-per-px", "0.2",
+                 "--origin-px", "300,200", "--fps", "50", "--quiet"]) == 0
+    capsys.readouterr()
+    assert (seen["mm_per_px"], seen["origin_px"], seen["fps"], seen["format"]) == (
+        0.2, (300.0, 200.0), 50.0, "auto")

@@ -18,9 +18,14 @@ theta measured anticlockwise from +x (anterior) about the probe origin ``(x0, y0
 within +-2 pi, then radians.
 
 Keys: the row's metadata cells joined with ``"/"`` (repeats numbered), or the row number from
-0 when there is no metadata.  Order: AAA numbers its fan lines from the tip side in the common
-probe placement, but not always, so each spline is turned to run root -> tip with the
-anterior (larger x) end last.
+0 when there is no metadata.  Times: with a header, the metadata column named like a time in
+the recording -- AAA's ``Time of sample in recording``, else ``Time``, ``time_s``, ``Time (s)``
+or ``Time (ms)`` and the like (a name starting with "time"; ms where it says so) -- gives each
+frame its time, s, where its cell is a number.  ``Date and time of recording`` is a date, not
+a time in the recording, and is not used; a header-less file gives no times.
+
+Order: AAA numbers its fan lines from the tip side in the common probe placement, but not
+always, so each spline is turned to run root -> tip with the anterior (larger x) end last.
 """
 
 from __future__ import annotations
@@ -39,6 +44,7 @@ from ._common import (
     decode_text,
     is_number,
     read_bytes,
+    seconds,
     table,
     unique_keys,
 )
@@ -48,6 +54,23 @@ _Y = re.compile(r"(?i)^y\s*(\d+)$")
 _R = re.compile(r"(?i)^r(?:adius)?\s*(\d+)$")
 _T = re.compile(r"(?i)^(?:t|a|theta|angle)\s*(\d+)$")
 MIN_PAIRS = 3
+#: A metadata column that holds the frame's time in the recording: AAA's own name first.
+_AAA_TIME = re.compile(r"(?i)^time of sample in recording\b")
+_TIME = re.compile(r"(?i)^(time|t)(\b|_)")
+_MS = re.compile(r"(?i)(\(ms\)|\[ms\]|_ms$|\bms$|millisecond)")
+
+
+def time_column(names: list[str], meta: list[int]) -> tuple[int, float] | None:
+    """``(column, seconds per unit)`` of the metadata column holding the frame's time, or None.
+
+    AAA's ``Time of sample in recording`` wins; else the first name starting with ``time`` or
+    ``t`` as a word (``Time``, ``time_s``, ``Time (ms)``, ``t``).  A name saying ms is in ms."""
+    for pattern in (_AAA_TIME, _TIME):
+        for i in meta:
+            name = names[i].strip().strip('"')
+            if pattern.search(name):
+                return i, 1e-3 if _MS.search(name) else 1.0
+    return None
 
 
 def _pairs(fields: list[str], first: re.Pattern, second: re.Pattern
@@ -147,6 +170,12 @@ def read_aaa(path: Path, data: bytes | None = None, *, polar: bool | None = None
                             for r, row in enumerate(t.text(meta).tolist())])
     else:
         keys = [str(r) for r in range(len(values))]
+    times: dict[str, float] = {}
+    found = time_column(names, meta) if kind is not None else None
+    if found is not None:
+        col, scale = found
+        row_times = seconds(t.text([col])[:, 0]) * scale
+        times = {k: float(v) for k, v in zip(keys, row_times, strict=True) if np.isfinite(v)}
     out = {}
     for key, xs, ys in zip(keys, a, b, strict=True):
         xy = np.column_stack([xs, ys])
@@ -154,4 +183,4 @@ def read_aaa(path: Path, data: bytes | None = None, *, polar: bool | None = None
         if len(xy) >= 2 and xy[0, 0] > xy[-1, 0]:
             xy = xy[::-1]  # tip -> root as exported: the anterior end goes last
         out[key] = xy
-    return Raw(out, units="mm")
+    return Raw(out, units="mm", times=times)

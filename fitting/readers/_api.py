@@ -1,12 +1,15 @@
-"""``read_contours``, ``read_sensors`` and ``write_contours_csv``: every format, one shape."""
+"""``read_frames``, ``read_contours``, ``read_sensors`` and ``write_contours_csv``: every format,
+one shape."""
 
 from __future__ import annotations
 
 import csv
 import io
+import math
 import os
 import warnings
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -114,17 +117,65 @@ def _to_mm(path: Path, raw: Raw, units: str | None, mm_per_px, origin_px
     return out
 
 
-def _read(path: str | os.PathLike, format: str = "auto", *, units: str | None = None,
-          mm_per_px: float | None = None, origin_px=None,
-          min_likelihood: float = MIN_LIKELIHOOD, probe_origin_mm=(0.0, 0.0),
-          curve: int | None = None, calibration: Any = None
-          ) -> tuple[dict[str, np.ndarray], bool, str]:
-    """:func:`read_contours` with whether the file is a sequence and the format read."""
+@dataclass(frozen=True)
+class Frames:
+    """The frames of a contour file, in the file's order: names, times and points.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Frame or shape names (the keys of :func:`read_contours`).
+    times_s : tuple of float or None
+        Each frame's time in the recording, s, where the file gives it (GetContours ``TIME``,
+        an AAA time column, our CSV's ``time_s``, a DeepLabCut frame index with ``fps``),
+        else None.
+    points : tuple of (N, 2) float64 arrays
+        Each frame's points, mm.
+    format : str
+        The format read (a name from :data:`FORMATS`).
+    sequence : bool
+        Whether the file is a sequence (its own frame names) or one contour (key ``"0"``).
+    """
+
+    names: tuple[str, ...]
+    times_s: tuple[float | None, ...]
+    points: tuple[np.ndarray, ...]
+    format: str
+    sequence: bool
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __iter__(self) -> Iterator[tuple[str, float | None, np.ndarray]]:
+        """``(name, time or None, points)`` of every frame."""
+        return iter(zip(self.names, self.times_s, self.points, strict=True))
+
+    def as_dict(self) -> dict[str, np.ndarray]:
+        """``{name: points}``: what :func:`read_contours` returns."""
+        return dict(zip(self.names, self.points, strict=True))
+
+    def times(self) -> dict[str, float | None]:
+        """``{name: time or None}``."""
+        return dict(zip(self.names, self.times_s, strict=True))
+
+    @property
+    def has_times(self) -> bool:
+        """Whether any frame has a time."""
+        return any(t is not None for t in self.times_s)
+
+
+def _read_frames(path: str | os.PathLike, format: str = "auto", *, units: str | None = None,
+                 mm_per_px: float | None = None, origin_px=None,
+                 min_likelihood: float = MIN_LIKELIHOOD, probe_origin_mm=(0.0, 0.0),
+                 curve: int | None = None, calibration: Any = None,
+                 fps: float | None = None) -> Frames:
+    """:func:`read_frames` with the calibration of an image."""
     fmt = check_format(format)
     if units is not None and units not in UNITS:
         raise InputError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
     if not (isinstance(min_likelihood, int | float) and 0.0 <= min_likelihood <= 1.0):
         raise InputError(f"min_likelihood must be a number in [0, 1], got {min_likelihood!r}")
+    rate = None if fps is None else check_positive("fps", fps)
     path, data = _source(path)
     if fmt == "auto":
         fmt = detect(path, data)
@@ -141,10 +192,58 @@ def _read(path: str | os.PathLike, format: str = "auto", *, units: str | None = 
 
         shown = ", ".join(empty[:5]) + (" ..." if len(empty) > 5 else "")
         warnings.warn(f"{path}: {len(empty)} frame(s) without points left out ({shown})",
-                      ContourWarning, stacklevel=3)
+                      ContourWarning, stacklevel=4)
         frames = {k: p for k, p in frames.items() if len(p)}
-    return {k: np.ascontiguousarray(p, dtype=np.float64) for k, p in frames.items()}, \
-        raw.sequence, fmt
+    times = dict(raw.times)
+    if rate is not None:  # frames numbered but without times of their own
+        for k, n in raw.numbers.items():
+            times.setdefault(k, n / rate)
+    return Frames(tuple(frames),
+                  tuple(times.get(k) for k in frames),
+                  tuple(np.ascontiguousarray(p, dtype=np.float64) for p in frames.values()),
+                  fmt, raw.sequence)
+
+
+def _read(path: str | os.PathLike, format: str = "auto", **kw
+          ) -> tuple[dict[str, np.ndarray], bool, str]:
+    """:func:`read_contours` with whether the file is a sequence and the format read."""
+    frames = _read_frames(path, format, **kw)
+    return frames.as_dict(), frames.sequence, frames.format
+
+
+def read_frames(path: str | os.PathLike, format: str = "auto", *, units: str | None = None,
+                mm_per_px: float | None = None, origin_px=None,
+                min_likelihood: float = MIN_LIKELIHOOD, probe_origin_mm=(0.0, 0.0),
+                curve: int | None = None, fps: float | None = None) -> Frames:
+    """Read the frames of a file in any supported format with their times.
+
+    :func:`read_contours` with each frame's time in the recording where the file gives one:
+    GetContours' ``TIME``, an AAA time column (``Time of sample in recording`` and the like),
+    the ``time_s`` column of our CSV, or -- with ``fps`` -- a DeepLabCut frame index
+    (``index / fps``).  EMA recordings carry their sample times in
+    :attr:`SensorRecording.times_s` (:func:`read_sensors`).
+
+    Parameters
+    ----------
+    path, format, units, mm_per_px, origin_px, min_likelihood, probe_origin_mm, curve
+        As :func:`read_contours`.
+    fps : float, optional
+        Frame rate of the video, for files that number their frames without times (the
+        DeepLabCut index, from 0); the others give their own times or none, and ignore it.
+
+    Returns
+    -------
+    Frames
+        Names, times (s or None) and points (mm) in the file's order.
+
+    Raises
+    ------
+    InputError
+        As :func:`read_contours`; also an ``fps`` that is not a positive number.
+    """
+    return _read_frames(path, format, units=units, mm_per_px=mm_per_px, origin_px=origin_px,
+                        min_likelihood=min_likelihood, probe_origin_mm=probe_origin_mm,
+                        curve=curve, fps=fps)
 
 
 def read_contours(path: str | os.PathLike, format: str = "auto", *, units: str | None = None,
@@ -152,6 +251,8 @@ def read_contours(path: str | os.PathLike, format: str = "auto", *, units: str |
                   min_likelihood: float = MIN_LIKELIHOOD, probe_origin_mm=(0.0, 0.0),
                   curve: int | None = None) -> dict[str, np.ndarray]:
     """Read the contours of a file in any supported format (``docs/formats.md``).
+
+    The frames of :func:`read_frames` without their times.
 
     Parameters
     ----------
@@ -243,24 +344,54 @@ def read_sensors(path: str | os.PathLike, format: str = "auto", *,
     return rec
 
 
-def contours_csv_text(contours: Mapping[str, np.ndarray]) -> str:
-    """The ``x_mm,y_mm,frame`` text of ``contours`` (frame names quoted where needed)."""
+def _times_of(contours, times) -> Mapping[str, float | None] | None:
+    """The times to write: ``times``, else those of a :class:`Frames`; None when no frame
+    has one."""
+    if times is None and isinstance(contours, Frames):
+        times = contours.times()
+    if times is None or all(t is None for t in times.values()):
+        return None
+    return times
+
+
+def contours_csv_text(contours: Mapping[str, np.ndarray] | Frames,
+                      times: Mapping[str, float | None] | None = None) -> str:
+    """The ``x_mm,y_mm,frame[,time_s]`` text of ``contours`` (frame names quoted where needed).
+
+    ``times`` (frame name -> s or None; taken from ``contours`` when it is a :class:`Frames`)
+    adds the ``time_s`` column when any frame has a time, empty for the frames without one."""
+    times = _times_of(contours, times)
+    if isinstance(contours, Frames):
+        contours = contours.as_dict()
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["x_mm", "y_mm", "frame"])
+    w.writerow(["x_mm", "y_mm", "frame"] + ([] if times is None else ["time_s"]))
     for key, pts in contours.items():
         p = np.asarray(pts, dtype=float).reshape(-1, 2)
         if not np.all(np.isfinite(p)):
             raise InputError(f"frame {key}: points are not finite")
         k = str(key)
-        w.writerows([repr(float(x)), repr(float(y)), k] for x, y in p.tolist())
+        if times is None:
+            w.writerows([repr(float(x)), repr(float(y)), k] for x, y in p.tolist())
+            continue
+        t = times.get(key)
+        if t is not None and not (isinstance(t, int | float | np.floating | np.integer)
+                                  and math.isfinite(t)):
+            raise InputError(f"frame {key}: time {t!r} is not a finite number of seconds")
+        cell = "" if t is None else repr(float(t))
+        w.writerows([repr(float(x)), repr(float(y)), k, cell] for x, y in p.tolist())
     return buf.getvalue()
 
 
-def write_contours_csv(contours: Mapping[str, np.ndarray], path: str | os.PathLike) -> None:
-    """Write contours as ``x_mm,y_mm,frame`` rows, atomically (nothing is left on failure)."""
+def write_contours_csv(contours: Mapping[str, np.ndarray] | Frames, path: str | os.PathLike,
+                       times: Mapping[str, float | None] | None = None) -> None:
+    """Write contours as ``x_mm,y_mm,frame`` rows, atomically (nothing is left on failure).
+
+    With times (``times``, or those of a :class:`Frames` from :func:`read_frames`) a
+    ``time_s`` column is added (s; empty for a frame without a time), which the readers read
+    back."""
     from jtongue._io import write_text_atomic
 
-    if not contours:
+    if not len(contours):
         raise InputError(f"cannot write {path}: no contours")
-    write_text_atomic(path, contours_csv_text(contours))
+    write_text_atomic(path, contours_csv_text(contours, times))

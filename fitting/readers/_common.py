@@ -33,12 +33,19 @@ class Raw:
         rows growing downwards.
     sequence : bool
         Whether the file is a sequence (frame names are its own) or one contour (key ``"0"``).
+    times : dict
+        Frame name -> time in the recording, s, for the frames whose time the file gives.
+    numbers : dict
+        Frame name -> video frame number from 0, for files that number their frames but give
+        no times (DeepLabCut): ``fps`` turns them into times.
     """
 
     frames: dict[str, np.ndarray]
     units: str = "mm"
     sequence: bool = True
     notes: list[str] = field(default_factory=list)
+    times: dict[str, float] = field(default_factory=dict)
+    numbers: dict[str, int] = field(default_factory=dict)
 
 
 def read_bytes(path: Path) -> bytes:
@@ -279,6 +286,31 @@ def group(path: Path, keys: np.ndarray, xy: np.ndarray, *, sort_numeric: bool = 
     by = np.argsort(inverse, kind="stable")
     bounds = np.searchsorted(inverse[by], np.arange(len(names) + 1))
     return {names[u]: finite_points(xy[by[bounds[u]:bounds[u + 1]]]) for u in order}
+
+
+def seconds(values) -> np.ndarray:
+    """A column of a foreign format's time cells as float64 seconds: NaN where a cell is not a
+    finite number (the time is extra information there, not needed for the contours)."""
+    import pandas as pd
+
+    col = values if isinstance(values, pd.Series) else pd.Series(np.asarray(values).ravel())
+    if col.dtype.kind in "fiub":
+        out = col.to_numpy(dtype=float, na_value=np.nan)
+    else:
+        text = col.astype(object).where(col.notna(), "").astype(str).str.strip()
+        out = pd.to_numeric(text, errors="coerce").to_numpy(dtype=float, na_value=np.nan)
+    out = np.array(out, dtype=float)  # a writable copy
+    out[~np.isfinite(out)] = np.nan
+    return out
+
+
+def first_times(names, times: np.ndarray) -> dict[str, float]:
+    """Frame name -> the time of its first row, for the frames whose first row has one
+    (``names`` and ``times`` one entry per row; names already frame keys)."""
+    names = np.asarray(names, dtype=object)
+    uniq, first = np.unique(names.astype(str), return_index=True)
+    return {str(u): float(times[i]) for u, i in zip(uniq.tolist(), first.tolist(), strict=True)
+            if np.isfinite(times[i])}
 
 
 def unique_keys(names: list[str]) -> list[str]:

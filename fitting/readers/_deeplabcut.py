@@ -13,13 +13,15 @@ with an unpickler that builds only plain lists, tuples and strings.
 
 Every frame is one contour: the body parts in the order of the file's columns (label them
 along the tongue), points below ``min_likelihood`` dropped.  Keys: the frame index.  The
-order is left to the tip rule of the fit.
+order is left to the tip rule of the fit.  The file gives no times: an integer index is the
+video frame number from 0, which ``fps`` turns into a time (``index / fps``).
 """
 
 from __future__ import annotations
 
 import io
 import pickle
+import re
 from pathlib import Path
 
 import numpy as np
@@ -65,13 +67,16 @@ def _assemble(path: Path, index: list[str], parts: list[str], coords: list[str],
         keep &= np.nan_to_num(lik, nan=-1.0) >= min_likelihood
     who_all = sorted({w for w, _ in groups})
     mine = {who: np.array([w == who for w, _ in groups]) for who in who_all}
-    out = {}
+    out, numbers = {}, {}
     for r, name in enumerate(index):
+        frame = frame_key(name)
         for who in who_all:
             sel = mine[who] & keep[r]
-            key = frame_key(name) if len(who_all) == 1 else f"{frame_key(name)}/{who}"
+            key = frame if len(who_all) == 1 else f"{frame}/{who}"
             out[key] = np.column_stack([x[r, sel], y[r, sel]])
-    return Raw(out, units="px")
+            if re.fullmatch(r"\d+", frame):  # a video frame number (not an image path)
+                numbers[key] = int(frame)
+    return Raw(out, units="px", numbers=numbers)
 
 
 def read_dlc_csv(path: Path, data: bytes | None = None, *, min_likelihood: float = 0.6) -> Raw:

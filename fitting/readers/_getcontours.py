@@ -7,7 +7,7 @@ Long (tab-separated, one point per row)::
 ``X``/``Y`` are image pixels (``[col, row]``, rows downwards), ``mmX``/``mmY`` the same points
 in mm.  The mm columns are used when they are there; without them the file is in pixels and
 needs ``mm_per_px``.  Frames are keyed by their ``FRAME`` number; points keep the ``POINT``
-order.
+order.  A frame's time (s) is the ``TIME`` of its first point, where that is a number.
 
 Wide (EdgeTrak)::
 
@@ -28,7 +28,17 @@ import numpy as np
 
 from jtongue import InputError
 
-from ._common import Raw, body_after, decode_text, first_line, group, read_bytes, table
+from ._common import (
+    Raw,
+    body_after,
+    decode_text,
+    first_line,
+    first_times,
+    group,
+    read_bytes,
+    seconds,
+    table,
+)
 
 LONG_COLUMNS = ("FRAME", "POINT", "X", "Y")
 
@@ -86,12 +96,16 @@ def read_long(path: Path, data: bytes | None = None) -> Raw:
     if np.isinf(xy).any():
         r = int(np.argmax(np.isinf(xy).any(axis=1)))
         raise InputError(f"{path}, line {t.linenos[r]}: point {xy[r].tolist()} is not finite")
+    times = seconds(t.df[upper.index("TIME")]) if "TIME" in upper else None
     if "POINT" in upper:
         point = t.floats([upper.index("POINT")], ["POINT"])[:, 0]
         # points of a frame in POINT order (a stable sort keeps the file order of equal ones)
         order = np.lexsort((np.nan_to_num(point, nan=np.inf), frames))
         frames, xy = frames[order], xy[order]
-    return Raw(group(path, frames.astype(np.int64), xy), units=unit)
+        times = None if times is None else times[order]
+    keys = frames.astype(np.int64)
+    return Raw(group(path, keys, xy), units=unit,
+               times={} if times is None else first_times(keys.astype(str), times))
 
 
 def read_wide(path: Path, data: bytes | None = None) -> Raw:

@@ -3,8 +3,9 @@
 Separators: comma, semicolon, tab or runs of whitespace (sniffed from the first data line).
 Headers (any case): ``x_mm,y_mm`` (mm), ``mmX,mmY`` (mm), ``x_cm,y_cm`` (cm), ``x_px,y_px``
 (pixels), ``x,y`` / ``X,Y`` (mm unless ``units=`` says otherwise), each with an optional
-``frame`` column; or no header at all: two columns ``x y``, or three ``x y frame``.  A file
-without a frame column is one contour, keyed ``"0"``.
+``frame`` column and an optional ``time_s`` column (the frame's time in the recording, s: the
+value of the frame's first row; empty cells give no time); or no header at all: two columns
+``x y``, or three ``x y frame``.  A file without a frame column is one contour, keyed ``"0"``.
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ from ._common import (
     Raw,
     body_after,
     first_line,
+    first_times,
+    frame_key,
     group,
     is_number,
     sniff_separator,
@@ -30,6 +33,8 @@ from ._common import (
 COLUMN_PAIRS = {("x_mm", "y_mm"): "mm", ("mmx", "mmy"): "mm", ("x_cm", "y_cm"): "cm",
                 ("x_px", "y_px"): "px", ("x", "y"): None}
 FRAME_NAMES = ("frame", "frame_id", "shape")
+#: The time column (s) that ``write_contours_csv`` writes when the frames have times.
+TIME_NAME = "time_s"
 
 
 def header_columns(fields: list[str]) -> tuple[int, int, int | None, str | None] | None:
@@ -81,11 +86,28 @@ def read_table(path: Path, data: bytes | None = None) -> Raw:
     if bad.any():
         r = int(np.argmax(bad))
         raise InputError(f"{path}, line {t.linenos[r]}: point {xy[r].tolist()} is not finite")
+    low = [n.strip('"').lower() for n in names]
+    times = None
+    if cols is not None and TIME_NAME in low:
+        times = t.floats([low.index(TIME_NAME)], [names[low.index(TIME_NAME)]])[:, 0]
+        if np.isinf(times).any():
+            r = int(np.argmax(np.isinf(times)))
+            raise InputError(f"{path}, line {t.linenos[r]}: {names[low.index(TIME_NAME)]} is "
+                             "not finite")
     if iframe is None:
-        return Raw({"0": xy}, units=unit or "mm", sequence=False)
+        return Raw({"0": xy}, units=unit or "mm", sequence=False,
+                   times={} if times is None else first_times(["0"] * len(xy), times))
     col = t.df[iframe]
     if col.isna().any():
         r = int(np.argmax(col.isna().to_numpy()))
         raise InputError(f"{path}, line {t.linenos[r]}: the {names[iframe]} column is empty")
     keys = col.to_numpy() if col.dtype.kind in "iuf" else t.text([iframe])[:, 0]
-    return Raw(group(path, keys, xy), units=unit or "mm", sequence=True)
+    return Raw(group(path, keys, xy), units=unit or "mm", sequence=True,
+               times={} if times is None else _times_by_frame(keys, times))
+
+
+def _times_by_frame(keys: np.ndarray, times: np.ndarray) -> dict[str, float]:
+    """Frame name (as :func:`group` names it) -> the time of its first row."""
+    uniq, inverse = np.unique(np.asarray(keys), return_inverse=True)
+    names = np.array([frame_key(u) for u in uniq.tolist()], dtype=object)
+    return first_times(names[inverse.ravel()], times)
