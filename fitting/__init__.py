@@ -36,8 +36,10 @@ from ._speaker import (
 )
 from ._workers import close_workers as close_workers
 from .readers import (
+    Frames as Frames,
     SensorRecording as SensorRecording,
     read_contours as read_contours,
+    read_frames as read_frames,
     read_sensors as read_sensors,
 )
 
@@ -46,7 +48,9 @@ __all__ = [
     "fit_points",
     "fit_points_sequence",
     "orient_contour",
+    "Frames",
     "SensorRecording",
+    "read_frames",
     "read_contours",
     "read_sensors",
     "DEFAULT_FREE",
