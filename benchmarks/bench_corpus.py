@@ -71,72 +71,27 @@ def make_corpus(folder: Path, n: int) -> list[Path]:
     return files
 
 
-class RssSampler:
-    """Largest RSS of the processes below this one (the workers), sampled in a thread."""
+class _Sampler:
+    """Calls ``sample()`` every ``period`` s in a thread while the ``with`` block runs (a
+    process that has ended between two samples is skipped)."""
 
-    def __init__(self, pid: int | None = None):
-        import psutil
+    period = 0.2
 
-        self.proc = psutil.Process(pid or os.getpid())
-        self.peak_children = 0
-        self.peak_self = 0
+    def __init__(self):
         self._stop = threading.Event()
         self._t = threading.Thread(target=self._run, daemon=True)
+
+    def sample(self) -> None:
+        raise NotImplementedError
 
     def _run(self):
         import psutil
 
         while not self._stop.is_set():
             try:
-                self.peak_self = max(self.peak_self, self.proc.memory_info().rss)
-                for c in self.proc.children(recursive=True):
-                    self.peak_children = max(self.peak_children, c.memory_info().rss)
+                self.sample()
             except psutil.Error:
-                pass
-            self._stop.wait(0.2)
-
-    def __enter__(self):
-        self._t.start()
-        return self
-
-    def __exit__(self, *exc):
-        self._stop.set()
-        self._t.join()
-
-
-class TreeSampler:
-    """RSS of one process (the client) and of each of its descendants (the workers), and the
-    partitions written to ``out``, sampled every ``period`` s in a thread."""
-
-    def __init__(self, pid: int, out: Path, period: float = 0.2):
-        import psutil
-
-        self.proc = psutil.Process(pid)
-        self.out, self.period = out, period
-        self.samples: list[tuple[float, int, int, int]] = []  # (t, parts, client, max worker)
-        self.peak_worker: dict[int, int] = {}
-        self._stop = threading.Event()
-        self._t = threading.Thread(target=self._run, daemon=True)
-
-    def _run(self):
-        import psutil
-
-        t0 = time.perf_counter()
-        while not self._stop.is_set():
-            try:
-                client = self.proc.memory_info().rss
-                workers = 0
-                for c in self.proc.children(recursive=True):
-                    try:
-                        rss = c.memory_info().rss
-                    except psutil.Error:
-                        continue
-                    self.peak_worker[c.pid] = max(self.peak_worker.get(c.pid, 0), rss)
-                    workers = max(workers, rss)
-                parts = len(list(self.out.glob("part-*.parquet"))) if self.out.exists() else 0
-                self.samples.append((time.perf_counter() - t0, parts, client, workers))
-            except psutil.Error:
-                pass  # the command has ended
+                pass  # the process has ended
             self._stop.wait(self.period)
 
     def __enter__(self):
@@ -146,6 +101,53 @@ class TreeSampler:
     def __exit__(self, *exc):
         self._stop.set()
         self._t.join()
+
+
+class RssSampler(_Sampler):
+    """Largest RSS of the processes below this one (the workers), sampled in a thread."""
+
+    def __init__(self, pid: int | None = None):
+        import psutil
+
+        super().__init__()
+        self.proc = psutil.Process(pid or os.getpid())
+        self.peak_children = 0
+        self.peak_self = 0
+
+    def sample(self) -> None:
+        self.peak_self = max(self.peak_self, self.proc.memory_info().rss)
+        for c in self.proc.children(recursive=True):
+            self.peak_children = max(self.peak_children, c.memory_info().rss)
+
+
+class TreeSampler(_Sampler):
+    """RSS of one process (the client) and of each of its descendants (the workers), and the
+    partitions written to ``out``, sampled every ``period`` s in a thread."""
+
+    def __init__(self, pid: int, out: Path, period: float = 0.2):
+        import psutil
+
+        super().__init__()
+        self.proc = psutil.Process(pid)
+        self.out, self.period = out, period
+        self.samples: list[tuple[float, int, int, int]] = []  # (t, parts, client, max worker)
+        self.peak_worker: dict[int, int] = {}
+        self._t0 = time.perf_counter()
+
+    def sample(self) -> None:
+        import psutil
+
+        client = self.proc.memory_info().rss
+        workers = 0
+        for c in self.proc.children(recursive=True):
+            try:
+                rss = c.memory_info().rss
+            except psutil.Error:
+                continue
+            self.peak_worker[c.pid] = max(self.peak_worker.get(c.pid, 0), rss)
+            workers = max(workers, rss)
+        parts = len(list(self.out.glob("part-*.parquet"))) if self.out.exists() else 0
+        self.samples.append((time.perf_counter() - self._t0, parts, client, workers))
 
     def halves(self, parts: int) -> tuple[int, int]:
         """The client's peak RSS while the first half of the partitions was written, and
