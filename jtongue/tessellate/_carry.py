@@ -229,8 +229,8 @@ def _carry_once(x, P, rho, V0, nbr, w, faces):
     """The frame program from vertices ``x``: ``_NEWTON_BEFORE`` Newton steps, then rounds of
     relaxation and Newton until the angles are good (:data:`_MIN_ROUNDS`,
     :data:`_TARGET_ANGLE_DEG`, :data:`_MAX_ROUNDS`), then one more evaluation at the result.
-    Returns the vertices, the field and its gradient there (for the checks), and the number
-    of relaxation rounds."""
+    Returns the vertices, the field and its gradient there and their smallest angle (for the
+    checks), and the number of relaxation rounds."""
     # One loop body holds the field once (each copy of the field costs compile time): the
     # first _NEWTON_BEFORE rounds relax by 0, and the gradient at the previous point serves
     # the relaxation's tangent plane (one field evaluation a round).
@@ -247,9 +247,9 @@ def _carry_once(x, P, rho, V0, nbr, w, faces):
         return i + 1, x, g, _min_angle(x, faces)
 
     zero = jnp.zeros_like(x)
-    i, x, g, _ = jax.lax.while_loop(more, round_, (0, x, zero, jnp.asarray(0.0, x.dtype)))
+    i, x, g, ang = jax.lax.while_loop(more, round_, (0, x, zero, jnp.asarray(0.0, x.dtype)))
     f, g = field_and_gradient_from_skeleton(P, rho, x)
-    return x, f, g, i - _NEWTON_BEFORE
+    return x, f, g, ang, i - _NEWTON_BEFORE
 
 
 def _orient(a, b, c, d):
@@ -264,14 +264,14 @@ def _segment_hits(p, q, a, b, c):
     return (s1 * s2 < 0) & same
 
 
-def _checks(x, f, g, P, rho, V0, faces, nbr, pairs):
-    """Per-frame measures at vertices ``x`` with field ``f`` and gradient ``g`` there:
-    residual (N,), min angle, flipped faces, separation, crossings."""
+def _checks(x, f, g, min_angle, P, rho, V0, faces, nbr, pairs):
+    """Per-frame measures at vertices ``x`` with field ``f``, gradient ``g`` and smallest
+    angle ``min_angle`` there (the carry's last round measured it): residual (N,), min angle,
+    flipped faces, separation, crossings."""
     gn = jnp.sqrt(jnp.maximum(jnp.sum(g * g, axis=1), 1e-30))
     residual = jnp.abs(f - V0) / gn
     t = x[faces]                                     # (F, 3, 3)
     e = jnp.roll(t, -1, axis=1) - t                  # edge i: corner i -> i+1
-    min_angle = _min_angle(x, faces)
     fn = jnp.cross(e[:, 0], -e[:, 2])
     # the gradient points into the tongue, the outward face normal away from it
     flipped = jnp.sum(jnp.sum(fn * jnp.sum(g[faces], axis=1), axis=1) >= 0.0)
@@ -317,9 +317,9 @@ def _carry_scan(x0, Ps, rhos, V0s, force, ramp_P, ramp_rho, ramp_V0, x_template,
         tV0 = jnp.concatenate([V0[None], rV0, V0[None]])
 
         def carry_and_check(j, x):
-            x, f, g, rounds = _carry_once(x, tP[j], trho[j], tV0[j], nbr, w, faces)
-            res, g, ang, flip, sep, hits = _checks(x, f, g, tP[j], trho[j], tV0[j], faces, nbr,
-                                                   share)
+            x, f, g, ang, rounds = _carry_once(x, tP[j], trho[j], tV0[j], nbr, w, faces)
+            res, g, ang, flip, sep, hits = _checks(x, f, g, ang, tP[j], trho[j], tV0[j], faces,
+                                                   nbr, share)
             return x, g, jnp.max(res), ang, flip, sep, hits, rounds
 
         def grade(out):
